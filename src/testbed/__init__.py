@@ -1,0 +1,1 @@
+"""Decentralized multi-robot transport on planetary terrain with genetic fuzzy controllers."""
