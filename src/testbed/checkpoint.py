@@ -1,0 +1,144 @@
+"""Atomic file writes (bytes, text, JSON, pickle) and checkpoint loading helpers."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import pickle
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from testbed.errors import TestbedError
+
+__all__ = [
+    "CheckpointError",
+    "atomic_pickle",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "load_pickle",
+]
+
+_DEFAULT_MODE = 0o644
+
+
+class CheckpointError(TestbedError):
+    """A checkpoint is missing, unreadable, corrupt or does not match the requested run."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Flush a directory entry to disk (best effort; a no-op where unsupported)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` so that readers see either the old or the new file, never a mix.
+
+    The bytes go to a temporary file in the same directory (``.<name>.<random>.tmp``), which is
+    flushed and fsynced and then moved over ``path`` with :func:`os.replace`; the directory is
+    fsynced afterwards (best effort). On any error the temporary file is removed and ``path`` is
+    left untouched. The new file keeps the mode of the file it replaces, or gets ``0o644``.
+
+    Args:
+        path: Destination file; its parent directory must exist.
+        data: The complete new contents.
+    """
+    target = Path(path)
+    directory = target.parent if str(target.parent) else Path(".")
+    try:
+        mode = os.stat(target).st_mode & 0o7777
+    except FileNotFoundError:
+        mode = _DEFAULT_MODE
+    fd, tmp_name = tempfile.mkstemp(dir=directory, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(tmp_name, mode)
+        os.replace(tmp_name, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp_name)
+        raise
+    _fsync_directory(directory)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> None:
+    """Atomically write ``text`` to ``path`` (see :func:`atomic_write_bytes`).
+
+    Args:
+        path: Destination file.
+        text: The complete new contents.
+        encoding: Text encoding.
+    """
+    atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Atomically write ``obj`` as JSON (``indent=2``, ``sort_keys=True``, trailing newline).
+
+    Args:
+        path: Destination file.
+        obj: A JSON-serialisable object.
+
+    Raises:
+        TypeError: ``obj`` is not JSON-serialisable (nothing is written).
+    """
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def atomic_pickle(path: str | os.PathLike[str], obj: Any) -> None:
+    """Atomically write ``obj`` pickled with the highest protocol (see :func:`atomic_write_bytes`).
+
+    The object is pickled completely in memory first, so an unpicklable object leaves the
+    existing file untouched.
+
+    Args:
+        path: Destination file.
+        obj: A picklable object.
+    """
+    atomic_write_bytes(path, pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def load_pickle(path: str | os.PathLike[str]) -> Any:
+    """Load a pickle written by :func:`atomic_pickle`.
+
+    Only load files you (or your own runs) wrote: unpickling executes code.
+
+    Args:
+        path: The pickle file.
+
+    Returns:
+        The unpickled object.
+
+    Raises:
+        CheckpointError: The file is missing, unreadable or not a valid pickle.
+    """
+    target = Path(path)
+    try:
+        data = target.read_bytes()
+    except FileNotFoundError:
+        raise CheckpointError(f"checkpoint not found: {target}") from None
+    except OSError as exc:
+        raise CheckpointError(f"cannot read checkpoint {target}: {_one_line(exc)}") from None
+    try:
+        return pickle.loads(data)
+    except Exception as exc:  # any unpickling failure means a corrupt or foreign file
+        raise CheckpointError(f"corrupt checkpoint {target}: {_one_line(exc)}") from None

@@ -1,0 +1,36 @@
+"""Physics backends behind one batched interface: MuJoCo and the paper's kinematic model."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from testbed.physics.base import Backend, TeamState
+from testbed.world import World
+
+BACKENDS = ("mujoco", "kinematic")
+
+
+def make_backend(name: str, worlds: Sequence[World], exact_energy: bool = False) -> Backend:
+    """Create a backend stepping one episode per world, in lockstep.
+
+    Args:
+        name: "mujoco" or "kinematic".
+        worlds: One world per episode; all with the same team size.
+        exact_energy: MuJoCo only: accumulate actuator work every physics step instead of
+            once per control step (slower, exact).
+
+    Raises:
+        ValueError: For an unknown backend name.
+    """
+    if name == "mujoco":
+        from testbed.physics.mujoco import MujocoBackend
+
+        return MujocoBackend(worlds, exact_energy=exact_energy)
+    if name == "kinematic":
+        from testbed.physics.kinematic import KinematicBackend
+
+        return KinematicBackend(worlds)
+    raise ValueError(f"unknown physics backend {name!r} (valid: {', '.join(BACKENDS)})")
+
+
+__all__ = ["BACKENDS", "Backend", "TeamState", "make_backend"]

@@ -1,0 +1,49 @@
+"""The batched physics interface and the team state it reports."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TeamState:
+    """The state of B episodes' teams after a control step, all in the world frame.
+
+    Attributes:
+        robot_pos: (B, N, 3) robot contact-point positions in [m].
+        robot_vel: (B, N, 2) robot planar velocities in [m/s].
+        box_pos: (B, 3) box centre in [m].
+        box_quat: (B, 4) box orientation quaternion (w, x, y, z).
+        failed: (B,) bool: the physics became invalid (MuJoCo warning, non-finite state).
+        energy_j: (B,) positive actuator work so far in [J] (NaN where not modelled).
+    """
+
+    robot_pos: np.ndarray
+    robot_vel: np.ndarray
+    box_pos: np.ndarray
+    box_quat: np.ndarray
+    failed: np.ndarray
+    energy_j: np.ndarray
+
+
+class Backend(Protocol):
+    """B episodes stepped in lockstep, one control period per `step` call."""
+
+    name: str
+    n_episodes: int
+    n_robots: int
+    control_dt: float
+
+    def reset(self) -> TeamState:
+        """Put every team at its start pose, let it settle, and return the state."""
+        ...
+
+    def step(self, commands: np.ndarray, active: np.ndarray) -> TeamState:
+        """Apply (B, N, 2) world-frame velocity commands in [m/s] for one control period.
+
+        Episodes where ``active`` is False are not advanced.
+        """
+        ...

@@ -1,0 +1,98 @@
+"""Each robot's own inputs (paper Eqs. 6-7): distance and angle to its target and nearest obstacle.
+
+Angles are signed, in (-pi, pi], measured counter-clockwise from the robot's heading rho to
+the relative position vector. The paper's arccos form is the absolute value of this angle.
+The heading is the direction of the robot's measured velocity while it moves faster than
+`HEADING_MIN_SPEED`; at rest the robot keeps its last heading, and at the start of an
+episode (at rest) its heading points at its own target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbed.physics.base import TeamState
+from testbed.world import World
+
+HEADING_MIN_SPEED = 0.05  # below this speed the heading is held [m/s]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Per-robot inputs for B episodes of N robots; every array is (B, N, ...).
+
+    Attributes:
+        position: (B, N, 2) robot position in [m].
+        velocity: (B, N, 2) robot velocity in [m/s].
+        heading: (B, N) heading rho in [rad].
+        target: (B, N, 2) the point the robot steers to (its target, or a moving waypoint).
+        target_distance: (B, N) d_t in [m].
+        target_angle: (B, N) signed alpha_t in [rad].
+        obstacle: (B, N, 2) nearest obstacle cell centre in [m] (NaN if the map has none).
+        obstacle_distance: (B, N) d_o in [m] (inf if none).
+        obstacle_angle: (B, N) signed alpha_o in [rad] (0 if none).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    heading: np.ndarray
+    target: np.ndarray
+    target_distance: np.ndarray
+    target_angle: np.ndarray
+    obstacle: np.ndarray
+    obstacle_distance: np.ndarray
+    obstacle_angle: np.ndarray
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Wrap to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
+
+
+def relative_angle(heading: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Signed angle from the heading to vec (..., 2); 0 for a zero vector."""
+    return _wrap(np.arctan2(vec[..., 1], vec[..., 0]) - heading)
+
+
+class Sensor:
+    """Computes observations for a batch, keeping each robot's heading between steps."""
+
+    def __init__(self, worlds: Sequence[World]) -> None:
+        self.worlds = list(worlds)
+        self.heading: np.ndarray | None = None
+
+    def observe(self, state: TeamState, targets: np.ndarray) -> Observation:
+        """Inputs of every robot from its own state.
+
+        Args:
+            state: The team state.
+            targets: (B, N, 2) each robot's current target point in [m].
+        """
+        pos = state.robot_pos[..., :2]
+        vel = state.robot_vel
+        tvec = targets - pos
+        speed = np.hypot(vel[..., 0], vel[..., 1])
+        moving_heading = np.arctan2(vel[..., 1], vel[..., 0])
+        if self.heading is None:
+            self.heading = np.arctan2(tvec[..., 1], tvec[..., 0])
+        self.heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading)
+        obs_pos = np.empty_like(pos)
+        obs_dist = np.empty(pos.shape[:2])
+        for b, w in enumerate(self.worlds):
+            obs_pos[b], obs_dist[b] = w.nearest.query(pos[b])
+        ovec = np.where(np.isfinite(obs_pos), obs_pos - pos, 0.0)
+        heading = self.heading
+        return Observation(
+            position=pos,
+            velocity=vel,
+            heading=heading,
+            target=targets,
+            target_distance=np.hypot(tvec[..., 0], tvec[..., 1]),
+            target_angle=relative_angle(heading, tvec),
+            obstacle=obs_pos,
+            obstacle_distance=obs_dist,
+            obstacle_angle=relative_angle(heading, ovec),
+        )

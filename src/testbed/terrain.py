@@ -1,0 +1,275 @@
+"""Elevation maps: fBm synthesis, artificial feature maps, .npy files and GeoTIFF DEMs."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from testbed.errors import TerrainError
+from testbed.scenario import FbmSpec, Feature, TerrainSpec
+
+
+@dataclass(frozen=True)
+class ElevationMap:
+    """A gridded elevation map in the map frame.
+
+    ``elevation[r, c]`` is the cell centred at ``x = c * dx``, ``y = r * dy``: row 0 is the
+    lower (south) edge and the origin is the centre of the lower-left cell.
+
+    Attributes:
+        elevation: (ny, nx) elevation in [m]; NaN marks NoData.
+        dx: Cell size along x in [m].
+        dy: Cell size along y in [m].
+        source: A short description of where the map came from.
+    """
+
+    elevation: np.ndarray = field(repr=False)
+    dx: float
+    dy: float
+    source: str = ""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(ny, nx)."""
+        return self.elevation.shape  # type: ignore[return-value]
+
+    @property
+    def extent(self) -> tuple[float, float]:
+        """(x_max, y_max) in [m]: the centres of the last column and row."""
+        ny, nx = self.shape
+        return (nx - 1) * self.dx, (ny - 1) * self.dy
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(ny, nx) bool: cells with data."""
+        return np.isfinite(self.elevation)
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        """Whether points (..., 2) in [m] lie on the map."""
+        xmax, ymax = self.extent
+        x, y = xy[..., 0], xy[..., 1]
+        return (x >= 0) & (x <= xmax) & (y >= 0) & (y <= ymax)
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Bilinear elevation at points (..., 2) in [m], clamped to the map; NoData reads NaN."""
+        ny, nx = self.shape
+        fx = np.clip(xy[..., 0] / self.dx, 0, nx - 1)
+        fy = np.clip(xy[..., 1] / self.dy, 0, ny - 1)
+        c0 = np.minimum(np.floor(fx).astype(int), nx - 2 if nx > 1 else 0)
+        r0 = np.minimum(np.floor(fy).astype(int), ny - 2 if ny > 1 else 0)
+        c1 = np.minimum(c0 + 1, nx - 1)
+        r1 = np.minimum(r0 + 1, ny - 1)
+        tx, ty = fx - c0, fy - r0
+        z = self.elevation
+        return ((1 - ty) * ((1 - tx) * z[r0, c0] + tx * z[r0, c1])
+                + ty * ((1 - tx) * z[r1, c0] + tx * z[r1, c1]))
+
+
+def grid_shape(size_m: tuple[float, float], resolution_m: float) -> tuple[int, int]:
+    """(ny, nx) of a generated map: cell centres from 0 to size inclusive."""
+    nx = int(round(size_m[0] / resolution_m)) + 1
+    ny = int(round(size_m[1] / resolution_m)) + 1
+    if nx < 3 or ny < 3:
+        raise TerrainError(f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m has "
+                           "fewer than 3 cells a side")
+    if nx * ny > 25_000_000:
+        raise TerrainError(f"map of {nx} x {ny} cells is too large (limit 25M cells)")
+    return ny, nx
+
+
+def fbm_surface(shape: tuple[int, int], dx: float, dy: float, spec: FbmSpec) -> np.ndarray:
+    """Fractional Brownian surface by spectral synthesis.
+
+    White Gaussian noise is filtered in the Fourier domain with amplitude ``|k|^-(H+1)``
+    (power spectrum ``|k|^-(2H+2)``), then scaled to the requested peak-to-peak relief with
+    its minimum at 0.
+
+    Args:
+        shape: (ny, nx).
+        dx: Cell size along x in [m].
+        dy: Cell size along y in [m].
+        spec: Seed, Hurst exponent, relief in [m] and optional short-wavelength cutoff in [m].
+
+    Returns:
+        (ny, nx) elevation in [m].
+    """
+    ny, nx = shape
+    rng = np.random.default_rng(spec.seed)
+    noise = rng.standard_normal((ny, nx))
+    ky = np.fft.fftfreq(ny, d=dy)[:, None]
+    kx = np.fft.rfftfreq(nx, d=dx)[None, :]
+    k = np.hypot(kx, ky)
+    amp = np.zeros_like(k)
+    nz = k > 0
+    amp[nz] = k[nz] ** (-(spec.hurst + 1.0))
+    if spec.cutoff_m > 0:
+        amp[k > 1.0 / spec.cutoff_m] = 0.0
+    surface = np.fft.irfft2(np.fft.rfft2(noise) * amp, s=(ny, nx))
+    span = float(surface.max() - surface.min())
+    if span == 0 or spec.relief_m == 0:
+        return np.zeros((ny, nx))
+    return (surface - surface.min()) * (spec.relief_m / span)
+
+
+def _feature_profile(feature: Feature, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Height of one feature: flat top, cosine flank of width flank_m, zero outside."""
+    cx, cy = feature.center
+    if feature.shape == "disc":
+        s = np.hypot(x - cx, y - cy) - feature.radius_m
+    else:
+        yaw = math.radians(feature.yaw_deg)
+        u = (x - cx) * math.cos(yaw) + (y - cy) * math.sin(yaw)
+        v = -(x - cx) * math.sin(yaw) + (y - cy) * math.cos(yaw)
+        qx = np.abs(u) - feature.size_m[0] / 2
+        qy = np.abs(v) - feature.size_m[1] / 2
+        s = np.hypot(np.maximum(qx, 0), np.maximum(qy, 0)) + np.minimum(np.maximum(qx, qy), 0)
+    t = np.clip(s / feature.flank_m, 0.0, 1.0)
+    return feature.height_m * 0.5 * (1.0 + np.cos(math.pi * t))
+
+
+def feature_surface(shape: tuple[int, int], dx: float, dy: float,
+                    features: tuple[Feature, ...]) -> np.ndarray:
+    """Raised (or sunken) features combined by maximum (minimum for negative heights)."""
+    ny, nx = shape
+    y, x = np.meshgrid(np.arange(ny) * dy, np.arange(nx) * dx, indexing="ij")
+    up = np.zeros(shape)
+    down = np.zeros(shape)
+    for feature in features:
+        profile = _feature_profile(feature, x, y)
+        if feature.height_m >= 0:
+            np.maximum(up, profile, out=up)
+        else:
+            np.minimum(down, profile, out=down)
+    return up + down
+
+
+def load_npy(path: Path, resolution_m: float) -> ElevationMap:
+    """Load a 2-D float elevation array in [m] (``array[r, c]`` at ``y = r*res, x = c*res``)."""
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise TerrainError(f"{path}: terrain file not found") from None
+    except (OSError, ValueError, EOFError) as exc:
+        raise TerrainError(f"{path}: not a readable .npy array ({exc})") from None
+    if not isinstance(arr, np.ndarray) or arr.ndim != 2:
+        shape = getattr(arr, "shape", None)
+        raise TerrainError(f"{path}: terrain array must be 2-D, got shape {shape}")
+    if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
+        raise TerrainError(f"{path}: terrain array must be real numbers, got dtype {arr.dtype}")
+    if min(arr.shape) < 3:
+        raise TerrainError(f"{path}: terrain array must be at least 3 x 3, got {arr.shape}")
+    elevation = arr.astype(float)
+    if not np.isfinite(elevation).any():
+        raise TerrainError(f"{path}: terrain array has no finite values")
+    elevation[~np.isfinite(elevation)] = np.nan
+    return ElevationMap(elevation, resolution_m, resolution_m, source=f"file:{path.name}")
+
+
+_SEMI_MAJOR = re.compile(r'(?:SPHEROID|ELLIPSOID)\["[^"]*",\s*([0-9.eE+-]+)')
+
+
+def body_radius_m(crs) -> float:  # noqa: ANN001 - rasterio CRS
+    """Semi-major axis of a CRS's ellipsoid in [m] (Mars, Moon and Earth all work)."""
+    match = _SEMI_MAJOR.search(crs.to_wkt())
+    if match is None:
+        raise TerrainError(f"cannot find the body radius in CRS {crs.to_string()!r}")
+    radius = float(match.group(1))
+    if not radius > 0:
+        raise TerrainError(f"CRS has a non-positive body radius {radius}")
+    return radius
+
+
+def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
+             band: int = 1) -> ElevationMap:
+    """Load a GeoTIFF (or any GDAL raster) DEM with rasterio.
+
+    A projected CRS in metres is used as it is. A geographic CRS is converted to metres by an
+    equirectangular (latitude/longitude) projection about the map centre with the CRS's body
+    radius: ``dx = R cos(lat0) dlon``, ``dy = R dlat`` (pixels may be non-square). NoData and
+    non-finite cells become NaN. Rows are flipped so that row 0 is the southern edge.
+
+    Args:
+        path: The raster file.
+        window: (col_off, row_off, width, height) in pixels, or None for the whole raster.
+        band: Band number (1-based).
+
+    Returns:
+        The elevation map.
+    """
+    import rasterio
+    from rasterio.errors import RasterioIOError
+    from rasterio.windows import Window
+
+    if not path.exists():
+        raise TerrainError(f"{path}: DEM file not found")
+    try:
+        ds = rasterio.open(path)
+    except RasterioIOError as exc:
+        raise TerrainError(f"{path}: not a readable raster ({str(exc).splitlines()[0]})") from None
+    with ds:
+        if band > ds.count:
+            raise TerrainError(f"{path}: band {band} requested but the raster has {ds.count}")
+        win = None
+        if window is not None:
+            col, row, width, height = window
+            if col + width > ds.width or row + height > ds.height:
+                raise TerrainError(f"{path}: window {list(window)} exceeds the raster "
+                                   f"({ds.width} x {ds.height} pixels)")
+            win = Window(col, row, width, height)
+        data = ds.read(band, window=win, masked=True).astype(float)
+        transform = ds.window_transform(win) if win is not None else ds.transform
+        crs = ds.crs
+        scale = ds.scales[band - 1] if ds.scales else 1.0
+        offset = ds.offsets[band - 1] if ds.offsets else 0.0
+    if transform.b != 0 or transform.d != 0:
+        raise TerrainError(f"{path}: rotated rasters are not supported")
+    elevation = np.ma.filled(data, np.nan) * scale + offset
+    elevation[~np.isfinite(elevation)] = np.nan
+    if min(elevation.shape) < 3:
+        raise TerrainError(f"{path}: DEM must be at least 3 x 3 pixels, got {elevation.shape}")
+    if not np.isfinite(elevation).any():
+        raise TerrainError(f"{path}: DEM has no valid (non-NoData) cells")
+    px, py = abs(transform.a), abs(transform.e)
+    if crs is None:
+        raise TerrainError(f"{path}: DEM has no coordinate reference system")
+    if crs.is_geographic:
+        radius = body_radius_m(crs)
+        ny, nx = elevation.shape
+        lat0 = transform.f + transform.e * ny / 2
+        dx = radius * math.cos(math.radians(lat0)) * math.radians(px)
+        dy = radius * math.radians(py)
+        kind = f"geographic, R = {radius:.0f} m, lat0 = {lat0:.4f} deg"
+    else:
+        factor = crs.linear_units_factor[1] if crs.is_projected else 1.0
+        dx, dy = px * factor, py * factor
+        kind = "projected"
+    if transform.e < 0:  # north-up raster: row 0 is the north edge
+        elevation = elevation[::-1]
+    if transform.a < 0:
+        elevation = elevation[:, ::-1]
+    return ElevationMap(np.ascontiguousarray(elevation), dx, dy,
+                        source=f"dem:{path.name} ({kind})")
+
+
+def build_elevation(spec: TerrainSpec) -> ElevationMap:
+    """Make the elevation map a scenario's terrain section describes."""
+    if spec.source == "fbm":
+        assert spec.fbm is not None
+        shape = grid_shape(spec.size_m, spec.resolution_m)
+        z = fbm_surface(shape, spec.resolution_m, spec.resolution_m, spec.fbm)
+        return ElevationMap(z, spec.resolution_m, spec.resolution_m, source="fbm")
+    if spec.source == "features":
+        shape = grid_shape(spec.size_m, spec.resolution_m)
+        res = spec.resolution_m
+        base = (fbm_surface(shape, res, res, spec.fbm) if spec.fbm is not None
+                else np.zeros(shape))
+        z = base + feature_surface(shape, res, res, spec.features)
+        return ElevationMap(z, res, res, source="features")
+    assert spec.path is not None
+    if spec.source == "file":
+        return load_npy(spec.path, spec.resolution_m)
+    return load_dem(spec.path, spec.window, spec.band)

@@ -1,0 +1,335 @@
+"""The transport world: team layout, scenario checks, and the MuJoCo model built from models/."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy import ndimage
+
+from testbed.errors import ScenarioError
+from testbed.scenario import Scenario
+from testbed.terrain import ElevationMap, build_elevation
+from testbed.traversability import NearestObstacle, TraversabilityMap, analyze
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+_SCENE_XML = "transport.xml"
+_ROBOT_XML = "robot.xml"
+_VERTEX_TOL_M = 0.02  # how far a listed position may be from the object's vertex [m]
+_HFIELD_BASE_M = 1.0  # thickness of the heightfield slab below its lowest point [m]
+_SPAWN_GAP_M = 0.005  # the robots start this far above the highest terrain under them [m]
+
+
+def models_dir() -> Path:
+    """The folder with the MJCF files (the source tree's models/, or an installed copy)."""
+    if (MODELS_DIR / _SCENE_XML).exists():
+        return MODELS_DIR
+    here = Path(__file__).resolve().parent / "models"
+    if (here / _SCENE_XML).exists():
+        return here
+    raise FileNotFoundError(f"cannot find {_SCENE_XML} in {MODELS_DIR} or {here}")
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: centre (x, y) in [m] and yaw in [rad]."""
+
+    x: float
+    y: float
+    yaw: float
+
+    def apply(self, body_xy: np.ndarray) -> np.ndarray:
+        """World coordinates of body-frame points (..., 2)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        rot = np.array([[c, -s], [s, c]])
+        return body_xy @ rot.T + np.array([self.x, self.y])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each robot sits on the object, and the object's start and goal poses.
+
+    Attributes:
+        offsets: (N, 2) robot positions in the object frame in [m] (the object's vertices).
+        start: Object pose at the start.
+        goal: Object pose at the goal.
+        start_residual_m: Largest distance between a listed start and its vertex, in [m].
+        goal_residual_m: Largest distance between a listed target and its vertex, in [m].
+    """
+
+    offsets: np.ndarray = field(repr=False)
+    start: Pose2D
+    goal: Pose2D
+    start_residual_m: float
+    goal_residual_m: float
+
+
+def _fit_pose(body: np.ndarray, world: np.ndarray) -> tuple[Pose2D, float]:
+    """Least-squares rigid planar transform body -> world (2-D Kabsch) and its max residual."""
+    bm, wm = body.mean(axis=0), world.mean(axis=0)
+    h = (body - bm).T @ (world - wm)
+    yaw = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    centre = wm - rot @ bm
+    pose = Pose2D(float(centre[0]), float(centre[1]), yaw)
+    return pose, float(np.max(np.linalg.norm(pose.apply(body) - world, axis=1)))
+
+
+def object_vertices(scenario: Scenario) -> np.ndarray:
+    """(4, 2) plan-view corners of the box in its own frame in [m]."""
+    hx, hy = scenario.object.size_m[0] / 2, scenario.object.size_m[1] / 2
+    return np.array([[-hx, hy], [hx, hy], [hx, -hy], [-hx, -hy]])
+
+
+def build_layout(scenario: Scenario) -> Layout:
+    """Match the listed robot positions to the object's vertices.
+
+    Every injective assignment of robots to vertices is tried; the one whose rigid fit to the
+    start positions has the smallest residual wins, and must fit both the start and the target
+    positions to within 2 cm.
+
+    Raises:
+        ScenarioError: If the robots are not on distinct vertices of the declared object, at
+            the start or (in the same order) at the target.
+    """
+    verts = object_vertices(scenario)
+    initial, target = scenario.team.initial, scenario.team.target
+    n = initial.shape[0]
+    if n > len(verts):
+        raise ScenarioError(f"[team]: {n} robots but the box has only {len(verts)} vertices")
+    best: tuple[float, tuple[int, ...], Pose2D] | None = None
+    for perm in itertools.permutations(range(len(verts)), n):
+        pose, res = _fit_pose(verts[list(perm)], initial)
+        if best is None or res < best[0]:
+            best = (res, perm, pose)
+    assert best is not None
+    res, perm, start = best
+    size = "x".join(f"{v:g}" for v in scenario.object.size_m[:2])
+    if res > _VERTEX_TOL_M:
+        raise ScenarioError(f"[team].initial: robots are not on the vertices of the {size} m "
+                            f"object (best fit is off by {res:.3f} m)")
+    offsets = verts[list(perm)]
+    goal, goal_res = _fit_pose(offsets, target)
+    if goal_res > _VERTEX_TOL_M:
+        raise ScenarioError(f"[team].target: targets are not the vertices of the {size} m object "
+                            f"in the robots' order (best fit is off by {goal_res:.3f} m)")
+    return Layout(offsets, start, goal, res, goal_res)
+
+
+def check_placement(scenario: Scenario, elevation: ElevationMap, tmap: TraversabilityMap
+                    ) -> None:
+    """Check that every start and target is on the map and on a traversable cell.
+
+    Raises:
+        ScenarioError: Naming the first robot and position that fails.
+    """
+    for label, pts in (("initial", scenario.team.initial), ("target", scenario.team.target)):
+        inside = elevation.contains(pts)
+        xmax, ymax = elevation.extent
+        for i in np.nonzero(~inside)[0]:
+            raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is outside "
+                                f"the map (0..{xmax:g} x 0..{ymax:g} m)")
+        cols = np.rint(pts[:, 0] / elevation.dx).astype(int)
+        rows = np.rint(pts[:, 1] / elevation.dy).astype(int)
+        ok = tmap.traversable[rows, cols]
+        for i in np.nonzero(~ok)[0]:
+            slope = tmap.slope_deg[rows[i], cols[i]]
+            why = "NoData" if not np.isfinite(slope) else f"slope {slope:.2f} deg"
+            raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is on a "
+                                f"non-traversable cell ({why})")
+
+
+def filled_elevation(elevation: ElevationMap) -> np.ndarray:
+    """The elevation with NoData replaced by the nearest valid value (for the heightfield)."""
+    z = elevation.elevation
+    valid = elevation.valid
+    if valid.all():
+        return z
+    _, (rows, cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    return z[rows, cols]
+
+
+@dataclass(frozen=True)
+class WorldIds:
+    """Ids of the named MuJoCo elements the simulation uses."""
+
+    box_body: int
+    box_qpos: int
+    box_qvel: int
+    robot_bodies: tuple[int, ...]
+    robot_sites: tuple[int, ...]
+    actuators: np.ndarray  # (N, 2): x and y actuator of each robot
+
+
+class World:
+    """A scenario's terrain, traversability map, layout and compiled MuJoCo model.
+
+    Build one with `build_world`. The MjModel is compiled lazily, so kinematic-only users do
+    not pay for it.
+    """
+
+    def __init__(self, scenario: Scenario, elevation: ElevationMap, tmap: TraversabilityMap,
+                 layout: Layout) -> None:
+        self.scenario = scenario
+        self.elevation = elevation
+        self.tmap = tmap
+        self.layout = layout
+        self.nearest = NearestObstacle(tmap)
+
+    @property
+    def n_robots(self) -> int:
+        """Team size."""
+        return self.scenario.team.n_robots
+
+    @property
+    def leg_m(self) -> float:
+        """Height of the box centre above each robot's contact-sphere centre, in [m]."""
+        return self.scenario.object.size_m[2] / 2 + self.scenario.object.clearance_m
+
+    @property
+    def com_offset_m(self) -> float:
+        """Height of the team's centre of mass relative to the box centre, in [m] (negative)."""
+        obj, rob = self.scenario.object, self.scenario.robot
+        total = obj.mass_kg + self.n_robots * rob.mass_kg
+        return -self.n_robots * rob.mass_kg * self.leg_m / total
+
+    def start_positions(self) -> np.ndarray:
+        """(N, 2) robot start positions on the vertices, in [m]."""
+        return self.layout.start.apply(self.layout.offsets)
+
+    def goal_positions(self) -> np.ndarray:
+        """(N, 2) robot targets on the vertices, in [m]."""
+        return self.layout.goal.apply(self.layout.offsets)
+
+    def spawn_qpos(self) -> np.ndarray:
+        """The box's free-joint qpos at the start: level, at the start yaw, just above ground."""
+        start = self.layout.start
+        ground = self.elevation.height_at(self.start_positions())
+        ground = np.where(np.isfinite(ground), ground, np.nanmax(self.elevation.elevation))
+        z = float(np.max(ground)) + self.scenario.robot.radius_m + self.leg_m + _SPAWN_GAP_M
+        half = start.yaw / 2
+        return np.array([start.x, start.y, z, math.cos(half), 0.0, 0.0, math.sin(half)])
+
+    @cached_property
+    def spec(self) -> mujoco.MjSpec:
+        """The scene as an MjSpec, edited from models/ by element name."""
+        return self._make_spec()
+
+    @cached_property
+    def model(self) -> mujoco.MjModel:
+        """The compiled MuJoCo model."""
+        return self.spec.compile()
+
+    @cached_property
+    def ids(self) -> WorldIds:
+        """Ids of the named elements in `model`."""
+        m = self.model
+        box = m.body("box")
+        joint = m.joint("box_joint")
+        n = self.n_robots
+        acts = np.array([[m.actuator(f"robot{i}_v{ax}").id for ax in "xy"] for i in range(n)])
+        return WorldIds(
+            box_body=box.id,
+            box_qpos=int(joint.qposadr[0]),
+            box_qvel=int(joint.dofadr[0]),
+            robot_bodies=tuple(m.body(f"robot{i}_base").id for i in range(n)),
+            robot_sites=tuple(m.site(f"robot{i}_actuation").id for i in range(n)),
+            actuators=acts,
+        )
+
+    def _hfield_layout(self) -> tuple[np.ndarray, float, float]:
+        z = filled_elevation(self.elevation)
+        zmin = float(z.min())
+        zrange = float(z.max()) - zmin
+        norm = (z - zmin) / zrange if zrange > 0 else np.zeros_like(z)
+        return norm, zmin, max(zrange, 1e-6)
+
+    def _make_spec(self) -> mujoco.MjSpec:
+        sc = self.scenario
+        mdir = models_dir()
+        spec = mujoco.MjSpec.from_file(str(mdir / _SCENE_XML))
+        spec.modelname = f"transport_{sc.name}"
+        spec.option.timestep = sc.simulation.timestep_s
+        spec.option.gravity = [0.0, 0.0, -sc.simulation.gravity_mps2]
+
+        ny, nx = self.elevation.shape
+        xmax, ymax = self.elevation.extent
+        norm, zmin, zrange = self._hfield_layout()
+        hf = spec.hfield("terrain")
+        hf.nrow, hf.ncol = ny, nx
+        hf.size = [xmax / 2, ymax / 2, zrange, _HFIELD_BASE_M]
+        # userdata is hfield_data: row r (y = r * dy) after row r - 1, from the bottom up
+        hf.userdata = norm.ravel().astype(np.float32).tolist()
+        terrain = spec.geom("terrain")
+        terrain.pos = [xmax / 2, ymax / 2, zmin]
+        spec.texture("terrain_tex").width = 512
+        spec.material("terrain_mat").texrepeat = [max(1.0, xmax / 10), max(1.0, ymax / 10)]
+        top = spec.camera("top")
+        top.pos = [xmax / 2, ymax / 2, zmin + zrange + 1.2 * max(xmax, ymax)]
+
+        box = spec.body("box")
+        geom = spec.geom("box_geom")
+        geom.size = [sc.object.size_m[0] / 2, sc.object.size_m[1] / 2, sc.object.size_m[2] / 2]
+        geom.mass = sc.object.mass_kg
+
+        for i, (ox, oy) in enumerate(self.layout.offsets):
+            frame = box.add_frame(pos=[ox, oy, -self.leg_m])
+            frame.attach_body(self._robot_spec(mdir).body("base"), f"robot{i}_", "")
+        for i in range(self.n_robots):
+            for ax, gear in (("x", [1, 0, 0, 0, 0, 0]), ("y", [0, 1, 0, 0, 0, 0])):
+                act = spec.add_actuator(name=f"robot{i}_v{ax}")
+                act.trntype = mujoco.mjtTrn.mjTRN_SITE
+                act.target = f"robot{i}_actuation"
+                act.refsite = "world_frame"
+                act.gear = gear
+                act.set_to_velocity(kv=sc.robot.kv)
+        for i, (tx, ty) in enumerate(self.goal_positions()):
+            gz = self.elevation.height_at(np.array([tx, ty]))
+            gz = float(gz) if np.isfinite(gz) else zmin
+            spec.worldbody.add_site(name=f"target{i}", pos=[tx, ty, gz + 0.05],
+                                    size=[sc.limits.target_tolerance_m, 0.02, 0],
+                                    type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                    rgba=[0.1, 0.9, 0.2, 0.6], group=1)
+        key = spec.add_key(name="home")
+        key.qpos = self.spawn_qpos().tolist()
+        return spec
+
+    def _robot_spec(self, mdir: Path) -> mujoco.MjSpec:
+        """models/robot.xml with this scenario's robot mass, size and strut length."""
+        sc = self.scenario
+        robot = mujoco.MjSpec.from_file(str(mdir / _ROBOT_XML))
+        foot = robot.geom("foot")
+        foot.size = [sc.robot.radius_m, 0, 0]
+        foot.mass = sc.robot.mass_kg
+        robot.geom("strut").fromto = [0, 0, 0, 0, 0, sc.object.clearance_m]
+        robot.site("actuation").pos = [0, 0, self.leg_m + self.com_offset_m]
+        return robot
+
+    def to_xml(self, out_dir: Path) -> Path:
+        """Write the scene as a self-contained MJCF file ``scene.xml`` (the heightfield's
+        elevation data inline), which ``python -m mujoco.viewer --mjcf=scene.xml`` opens."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / "scene.xml"
+        path.write_text(self.spec.to_xml(), encoding="utf-8")
+        return path
+
+
+def build_world(scenario: Scenario) -> World:
+    """Terrain -> traversability -> layout -> world, with every scenario check.
+
+    Raises:
+        ScenarioError: For robots off the object's vertices, off the map or on obstacles.
+        TerrainError: For a bad terrain source.
+    """
+    layout = build_layout(scenario)
+    elevation = build_elevation(scenario.terrain)
+    tmap = analyze(elevation, scenario.traversability.patch_half_width,
+                   scenario.traversability.max_slope_deg)
+    check_placement(scenario, elevation, tmap)
+    return World(scenario, elevation, tmap, layout)
