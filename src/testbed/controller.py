@@ -36,25 +36,32 @@ class APFController:
     """Artificial potential field baseline, tuned by hand.
 
     Attraction: ``k_att * (target - x)``, capped at ``v_att_max``. Repulsion inside
-    ``influence_m`` of the nearest obstacle: ``k_rep (1/d - 1/d0) / d^2`` away from it, plus a
-    tangential share ``swirl`` of that magnitude turned towards the side the attraction points
-    to (it slides the robot around obstacles rather than into a local minimum). The sum is
-    capped at ``v_max``.
+    ``influence_m`` of the nearest obstacle: ``k_rep (1/s - 1/s0) / s^2`` away from it, with
+    ``s = d - margin_m`` the distance left before the margin (``s0`` at the influence edge), plus a
+    tangential share ``swirl`` of that magnitude, always turning the same way (counter-clockwise
+    about the obstacle, so every robot of the rigid team agrees on the side; it slides the team
+    around obstacles rather than into a local minimum). Near its target
+    the repulsion fades linearly to zero over ``goal_radius_m`` (so that a target close to an
+    obstacle stays reachable, Ge & Cui 2000). The sum is capped at ``v_max``.
 
     Attributes:
         k_att: Attractive gain in [1/s].
         v_att_max: Cap of the attractive velocity in [m/s].
         k_rep: Repulsive gain in [m^3/s].
         influence_m: Obstacles farther than this are ignored, in [m].
+        margin_m: Distance at which the repulsion becomes unbounded, in [m].
         swirl: Tangential share of the repulsion [-].
+        goal_radius_m: Repulsion fades out within this distance of the target, in [m].
         v_max: Cap of the command in [m/s].
     """
 
     k_att: float = 0.6
     v_att_max: float = 1.0
-    k_rep: float = 6.0
-    influence_m: float = 5.0
-    swirl: float = 1.0
+    k_rep: float = 1.0
+    influence_m: float = 4.0
+    margin_m: float = 0.8
+    swirl: float = 0.3
+    goal_radius_m: float = 3.0
     v_max: float = 4.0
     name: str = "apf"
 
@@ -66,9 +73,10 @@ class APFController:
         safe_d = np.where(near, np.maximum(d, 1e-3), 1.0)
         away = np.where(near[..., None], (obs.position - np.nan_to_num(obs.obstacle)), 0.0)
         away /= safe_d[..., None]
-        mag = np.where(near, self.k_rep * (1.0 / safe_d - 1.0 / self.influence_m) / safe_d**2, 0.0)
-        tangent = np.stack([-away[..., 1], away[..., 0]], axis=-1)
-        side = np.sign(np.sum(tangent * att, axis=-1, keepdims=True))
-        side = np.where(side == 0, 1.0, side)
-        rep = mag[..., None] * (away + self.swirl * side * tangent)
+        s = np.maximum(safe_d - self.margin_m, 0.05)
+        s0 = self.influence_m - self.margin_m
+        mag = np.where(near, self.k_rep * (1.0 / s - 1.0 / s0) / s**2, 0.0)
+        tangent = np.stack([away[..., 1], -away[..., 0]], axis=-1)  # clockwise about the robot
+        fade = np.clip(obs.target_distance / self.goal_radius_m, 0.0, 1.0)
+        rep = (mag * fade)[..., None] * (away + self.swirl * tangent)
         return cap_speed(att + rep, self.v_max)

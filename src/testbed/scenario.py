@@ -146,12 +146,16 @@ class RobotSpec:
         radius_m: Radius of each robot's contact sphere in [m].
         max_speed_mps: Commands are capped at this planar speed in [m/s].
         kv: Velocity-actuator gain in [N s/m].
+        max_force_n: Force limit of each planar velocity actuator (x and y) in [N]: the
+            robots' traction. It bounds the internal forces when commands disagree, which
+            would otherwise tip the box over on rough ground.
     """
 
     mass_kg: float = 10.0
     radius_m: float = 0.1
     max_speed_mps: float = 4.0
-    kv: float = 2000.0
+    kv: float = 500.0
+    max_force_n: float = 2000.0
 
 
 @dataclass(frozen=True)
@@ -465,7 +469,8 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
     )
 
     rob_t = _table(data, "robot", "scenario", required=False)
-    _check_keys(rob_t, "[robot]", set(), {"mass_kg", "radius_m", "max_speed_mps", "kv"})
+    _check_keys(rob_t, "[robot]", set(),
+                {"mass_kg", "radius_m", "max_speed_mps", "kv", "max_force_n"})
     d_rob = RobotSpec()
     robot = RobotSpec(
         mass_kg=_number(rob_t, "mass_kg", "[robot]", d_rob.mass_kg, positive=True),
@@ -473,6 +478,7 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
         max_speed_mps=_number(rob_t, "max_speed_mps", "[robot]", d_rob.max_speed_mps,
                               positive=True),
         kv=_number(rob_t, "kv", "[robot]", d_rob.kv, positive=True),
+        max_force_n=_number(rob_t, "max_force_n", "[robot]", d_rob.max_force_n, positive=True),
     )
 
     sim_t = _table(data, "simulation", "scenario", required=False)

@@ -289,6 +289,8 @@ class World:
                 act.refsite = "world_frame"
                 act.gear = gear
                 act.set_to_velocity(kv=sc.robot.kv)
+                act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                act.forcerange = [-sc.robot.max_force_n, sc.robot.max_force_n]
         for i, (tx, ty) in enumerate(self.goal_positions()):
             gz = self.elevation.height_at(np.array([tx, ty]))
             gz = float(gz) if np.isfinite(gz) else zmin

@@ -1,0 +1,85 @@
+"""Controller files: resolve ``--controller`` (a name or a JSON file) to a controller."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from testbed.controller import APFController, Controller
+from testbed.errors import ControllerFileError
+
+BUILTIN = ("apf",)
+DEFAULT_CONTROLLER_FILE = "controller.json"  # the trained controller shipped in models/
+
+
+def default_controller_path() -> Path | None:
+    """The trained controller shipped in models/, if there is one."""
+    from testbed.world import models_dir
+
+    path = models_dir() / DEFAULT_CONTROLLER_FILE
+    return path if path.exists() else None
+
+
+def controller_from_dict(data: Any, where: str) -> Controller:
+    """Build a controller from a controller file's JSON document.
+
+    Raises:
+        ControllerFileError: Naming the problem.
+    """
+    if not isinstance(data, dict):
+        raise ControllerFileError(f"{where}: a controller file must hold a JSON object")
+    kind = data.get("type")
+    if kind == "apf":
+        params = data.get("params", {})
+        if not isinstance(params, dict):
+            raise ControllerFileError(f"{where}: 'params' must be an object")
+        valid = set(APFController.__dataclass_fields__) - {"name"}
+        unknown = sorted(set(params) - valid)
+        if unknown:
+            raise ControllerFileError(f"{where}: unknown APF parameter {unknown[0]!r} "
+                                      f"(valid: {', '.join(sorted(valid))})")
+        try:
+            return APFController(**{k: float(v) for k, v in params.items()})
+        except (TypeError, ValueError):
+            raise ControllerFileError(f"{where}: APF parameters must be numbers") from None
+    if kind == "gfs":
+        from testbed.gfs import gfs_from_dict
+
+        return gfs_from_dict(data, where)
+    raise ControllerFileError(f"{where}: unknown controller type {kind!r} (valid: apf, gfs)")
+
+
+def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
+    """Resolve a ``--controller`` argument.
+
+    Args:
+        arg: "apf", a path to a controller JSON file, or None for the trained controller
+            shipped in models/ (the APF baseline if none is shipped).
+
+    Returns:
+        (controller, a description of where it came from).
+
+    Raises:
+        ControllerFileError: For a missing, unreadable or invalid file.
+    """
+    if arg is None:
+        path = default_controller_path()
+        if path is None:
+            return APFController(), "apf (built-in; no trained controller in models/)"
+        arg = path
+    if str(arg) in BUILTIN:
+        return APFController(), "apf (built-in)"
+    path = Path(arg)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ControllerFileError(f"{path}: controller file not found "
+                                  f"(or use one of: {', '.join(BUILTIN)})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ControllerFileError(f"{path}: cannot read controller file ({exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ControllerFileError(f"{path}: not valid JSON ({exc})") from None
+    return controller_from_dict(data, str(path)), str(path)

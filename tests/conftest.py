@@ -1,0 +1,80 @@
+"""Shared fixtures: small scenario files written on the fly."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO / "scenarios"
+SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
+PAPER_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
+MOLA_DEM = REPO.parent / "shared" / "data" / "dem" / "MOLA_R_KOROLEV_TIGHTEST.tif"
+
+FLAT: dict[str, Any] = {
+    "name": "flat",
+    "terrain": {"source": "features", "size_m": 30.0, "resolution_m": 0.5, "base": "flat"},
+    "traversability": {"patch_half_width": 2, "max_slope_deg": 3.0},
+    "team": {
+        "initial": [[4, 6], [6, 6], [6, 4], [4, 4]],
+        "target": [[21, 21], [21, 19], [19, 19], [19, 21]],
+    },
+    "limits": {"target_tolerance_m": 0.2, "collision_threshold_m": 1.0, "max_time_s": 60},
+}
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def to_toml(doc: dict[str, Any]) -> str:
+    """A tiny TOML writer for scenario documents (tables, arrays of tables, scalars, lists)."""
+    lines: list[str] = []
+
+    def table(prefix: str, body: dict[str, Any]) -> None:
+        scalars = {k: v for k, v in body.items()
+                   if not isinstance(v, dict) and not (isinstance(v, list) and v
+                                                       and isinstance(v[0], dict))}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        lines.extend(f"{k} = {_value(v)}" for k, v in scalars.items())
+        for k, v in body.items():
+            name = f"{prefix}.{k}" if prefix else k
+            if isinstance(v, dict):
+                table(name, v)
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                for item in v:
+                    lines.append(f"[[{name}]]")
+                    lines.extend(f"{ik} = {_value(iv)}" for ik, iv in item.items())
+
+    table("", doc)
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture
+def flat_doc() -> dict[str, Any]:
+    """A deep copy of the flat 30 m test scenario, to edit."""
+    return copy.deepcopy(FLAT)
+
+
+@pytest.fixture
+def write_scenario(tmp_path: Path):
+    """Write a scenario document to a TOML file and return its path."""
+    counter = {"n": 0}
+
+    def write(doc: dict[str, Any], name: str | None = None) -> Path:
+        counter["n"] += 1
+        path = tmp_path / (name or f"scenario{counter['n']}.toml")
+        path.write_text(to_toml(doc), encoding="utf-8")
+        return path
+
+    return write
