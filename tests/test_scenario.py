@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER_SCENARIOS, SCENARIO_DIR, SCENARIO_FILES
 
 from testbed import evaluate as evaluate_cli
 from testbed import map as map_cli
 from testbed.errors import ScenarioError, TerrainError
 from testbed.scenario import load_scenario
 from testbed.world import build_world
+
+from conftest import PAPER_SCENARIOS, SCENARIO_DIR, SCENARIO_FILES
 
 # (Table 2 and 3 of the paper) robot order as listed
 PAPER_POSITIONS = {

@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MOLA_DEM
 
 from testbed.errors import TerrainError
 from testbed.scenario import FbmSpec, Feature
 from testbed.terrain import ElevationMap, fbm_surface, feature_surface, load_dem, load_npy
+
+from conftest import MOLA_DEM
 
 
 def test_fbm_seeded_and_scaled() -> None:

@@ -130,6 +130,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     thr = np.array([w.scenario.limits.collision_threshold_m for w in worlds])
     vmax = np.array([w.scenario.robot.max_speed_mps for w in worlds])
     goals = _static_targets(worlds)
+    extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
     max_steps = int(math.ceil(float(max_time.max()) / dt - 1e-9))
     cap_t = max_steps + 1
 
@@ -156,8 +157,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         # success is judged against each robot's own final target, whatever it steers to
         err = np.linalg.norm(state.robot_pos[..., :2] - goals, axis=-1)
         hist_dtgt[k] = err
-        on_map = np.stack([w.elevation.contains(state.robot_pos[b, :, :2]).all()
-                           for b, w in enumerate(worlds)])
+        xy = state.robot_pos[..., :2]
+        on_map = ((xy >= 0.0) & (xy <= extent[:, None, :])).all(axis=(1, 2))
         checks = (
             ("physics", state.failed),
             ("out_of_map", ~on_map),

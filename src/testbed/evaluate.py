@@ -1,4 +1,4 @@
-"""CLI: ``python -m testbed.evaluate``: run a controller on scenarios; write metrics and histories."""
+"""CLI: ``python -m testbed.evaluate``: run a controller on scenarios, write metrics, histories."""
 
 from __future__ import annotations
 

@@ -199,8 +199,9 @@ class _Derived:
     in_right_deg: np.ndarray | None
     weights: np.ndarray  # (n_rules, Rw)
     onehot: np.ndarray  # (n_rules, K, n_out, Rc) float
-    out_b: np.ndarray  # (K, n_out, Ro)
-    out_neg_rise: np.ndarray  # -1 / (b - a)
+    out_a: np.ndarray  # (K, n_out, Ro)
+    out_c: np.ndarray
+    out_rise: np.ndarray  # 1 / (b - a)
     out_fall: np.ndarray  # 1 / (c - b)
     rise_j: np.ndarray  # (P,) clip level index of each rising-edge candidate
     rise_a: np.ndarray  # (P, n_out, Ro) foot a_i of the rising edge
@@ -343,8 +344,9 @@ def _derive(params: FISParams) -> _Derived:
         in_right_deg=right_deg if right_deg.any() else None,
         weights=_rows_last(params.weights),
         onehot=_rows_last(onehot.transpose(0, 1, 3, 2).astype(np.float64)),
-        out_b=b,
-        out_neg_rise=-1.0 / out_left,
+        out_a=a,
+        out_c=c,
+        out_rise=1.0 / out_left,
         out_fall=1.0 / out_right,
         rise_j=rj,
         rise_a=a[ri],
@@ -519,23 +521,25 @@ def _candidates(d: _Derived, h: np.ndarray) -> np.ndarray:
 
 
 def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``mu(y) = max_k min(h_k, tri_k(y))`` written as ``1 - min_k max(1 - h_k, m_k(y))``."""
-    gap = 1.0 - h
+    """``mu(y) = max(0, max_k min(h_k, (y - a_k) / (b_k - a_k), (c_k - y) / (c_k - b_k)))``.
+
+    The edges are anchored at the feet, so ``mu`` is exactly 0 at a foot.
+    """
     acc = np.empty_like(y)
     tmp = np.empty_like(y)
-    u = np.empty_like(y)
+    rise = np.empty_like(y)
     for k in range(h.shape[0]):
-        np.subtract(y, d.out_b[k], out=u)
-        np.multiply(u, d.out_neg_rise[k], out=tmp)
-        np.multiply(u, d.out_fall[k], out=u)
-        np.maximum(tmp, u, out=tmp)
-        np.maximum(tmp, gap[k], out=tmp)
+        np.subtract(y, d.out_a[k], out=rise)
+        rise *= d.out_rise[k]
+        np.subtract(d.out_c[k], y, out=tmp)
+        tmp *= d.out_fall[k]
+        np.minimum(rise, tmp, out=tmp)
         if k == 0:
-            acc, tmp = tmp, acc
+            np.clip(tmp, 0.0, h[k], out=acc)
         else:
-            np.minimum(acc, tmp, out=acc)
-    np.subtract(1.0, acc, out=acc)
-    return np.maximum(acc, 0.0, out=acc)
+            np.minimum(tmp, h[k], out=tmp)
+            np.maximum(acc, tmp, out=acc)
+    return acc
 
 
 def _centroid(d: _Derived, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -392,9 +392,11 @@ def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
         w = table["window"]
         if (not isinstance(w, list) or len(w) != 4
                 or any(isinstance(v, bool) or not isinstance(v, int) for v in w)):
-            raise ScenarioError(f"{where}.window must be [col_off, row_off, width, height] integers")
+            raise ScenarioError(f"{where}.window must be integers [col_off, row_off, width, "
+                                "height]")
         if w[0] < 0 or w[1] < 0 or w[2] <= 0 or w[3] <= 0:
-            raise ScenarioError(f"{where}.window needs offsets >= 0 and a positive width and height")
+            raise ScenarioError(f"{where}.window needs offsets >= 0 and a positive width and "
+                                "height")
         window = (w[0], w[1], w[2], w[3])
     return TerrainSpec(
         source=source,
@@ -422,8 +424,8 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
         ScenarioError: On any unknown key, wrong type or inconsistent value.
     """
     sections = {"terrain", "traversability", "team", "limits"}
-    _check_keys(data, "scenario", {"name", *sections},
-                {"description", "object", "robot", "simulation"})
+    _check_keys(data, "scenario", {"name"},
+                {*sections, "description", "object", "robot", "simulation"})
     name = _string(data, "name", "scenario")
     if not name.strip():
         raise ScenarioError("scenario: name must not be empty")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from testbed.physics.base import TeamState
+from testbed.traversability import NearestObstacleBatch
 from testbed.world import World
 
 HEADING_MIN_SPEED = 0.05  # below this speed the heading is held [m/s]
@@ -62,6 +63,7 @@ class Sensor:
 
     def __init__(self, worlds: Sequence[World]) -> None:
         self.worlds = list(worlds)
+        self.nearest = NearestObstacleBatch([w.nearest for w in self.worlds])
         self.heading: np.ndarray | None = None
 
     def observe(self, state: TeamState, targets: np.ndarray) -> Observation:
@@ -79,10 +81,7 @@ class Sensor:
         if self.heading is None:
             self.heading = np.arctan2(tvec[..., 1], tvec[..., 0])
         self.heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading)
-        obs_pos = np.empty_like(pos)
-        obs_dist = np.empty(pos.shape[:2])
-        for b, w in enumerate(self.worlds):
-            obs_pos[b], obs_dist[b] = w.nearest.query(pos[b])
+        obs_pos, obs_dist = self.nearest.query(pos)
         ovec = np.where(np.isfinite(obs_pos), obs_pos - pos, 0.0)
         heading = self.heading
         return Observation(

@@ -197,8 +197,10 @@ class NearestObstacle:
         if self.has_obstacles:
             _, (rows, cols) = ndimage.distance_transform_edt(
                 ~obstacles, sampling=(self.dy, self.dx), return_indices=True)
-            self._ox = (cols * self.dx).astype(float).ravel()
-            self._oy = (rows * self.dy).astype(float).ravel()
+            self.ox = (cols * self.dx).astype(float).ravel()
+            self.oy = (rows * self.dy).astype(float).ravel()
+        else:
+            self.ox = self.oy = np.zeros(0)
 
     def query(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest obstacle of points (..., 2) in [m].
@@ -207,22 +209,55 @@ class NearestObstacle:
             (position (..., 2) in [m], distance (...) in [m]); inf distance and NaN position
             where the map has no obstacle.
         """
-        lead = xy.shape[:-1]
-        if not self.has_obstacles:
-            return np.full((*lead, 2), np.nan), np.full(lead, np.inf)
-        ny, nx = self.shape
-        fx = np.clip(xy[..., 0] / self.dx, 0.0, nx - 1.0)
-        fy = np.clip(xy[..., 1] / self.dy, 0.0, ny - 1.0)
-        c0 = np.floor(fx).astype(np.intp)
-        r0 = np.floor(fy).astype(np.intp)
+        pos, dist = NearestObstacleBatch([self]).query(xy.reshape(1, -1, 2))
+        return pos.reshape(xy.shape), dist.reshape(xy.shape[:-1])
+
+
+class NearestObstacleBatch:
+    """Nearest-obstacle queries for B maps at once (one per episode), fully vectorized."""
+
+    def __init__(self, maps: list[NearestObstacle]) -> None:
+        unique: dict[int, int] = {}
+        parts_x, parts_y, base = [], [], 0
+        offsets = []
+        for m in maps:
+            if id(m) not in unique:
+                unique[id(m)] = base
+                parts_x.append(m.ox)
+                parts_y.append(m.oy)
+                base += m.ox.size
+            offsets.append(unique[id(m)])
+        self._ox = np.concatenate(parts_x) if base else np.zeros(1)
+        self._oy = np.concatenate(parts_y) if base else np.zeros(1)
+        self._base = np.array(offsets)[:, None]
+        self._nx = np.array([m.shape[1] for m in maps])[:, None]
+        self._ny = np.array([m.shape[0] for m in maps])[:, None]
+        self._dx = np.array([m.dx for m in maps])[:, None]
+        self._dy = np.array([m.dy for m in maps])[:, None]
+        self._none = ~np.array([m.has_obstacles for m in maps])
+
+    def query(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest obstacles of (B, N, 2) points in [m]: ((B, N, 2) positions, (B, N))."""
+        nx, ny = self._nx, self._ny
+        fx = np.clip(xy[..., 0] / self._dx, 0.0, nx - 1.0)
+        fy = np.clip(xy[..., 1] / self._dy, 0.0, ny - 1.0)
+        c0 = fx.astype(np.intp)
+        r0 = fy.astype(np.intp)
         c1 = np.minimum(c0 + 1, nx - 1)
         r1 = np.minimum(r0 + 1, ny - 1)
-        flat = np.stack([r0 * nx + c0, r0 * nx + c1, r1 * nx + c0, r1 * nx + c1], axis=-1)
+        row0, row1 = self._base + r0 * nx, self._base + r1 * nx
+        flat = np.stack([row0 + c0, row0 + c1, row1 + c0, row1 + c1], axis=-1)
+        if self._none.any():
+            flat[self._none] = 0
         ox = self._ox[flat]
         oy = self._oy[flat]
-        d2 = (ox - xy[..., :1]) ** 2 + (oy - xy[..., 1:2]) ** 2
-        best = np.argmin(d2, axis=-1)[..., None]
-        pos = np.stack([np.take_along_axis(ox, best, -1)[..., 0],
-                        np.take_along_axis(oy, best, -1)[..., 0]], axis=-1)
+        d2 = (ox - xy[..., 0:1]) ** 2 + (oy - xy[..., 1:2]) ** 2
+        best = d2.argmin(axis=-1)[..., None]
+        bx = np.take_along_axis(ox, best, -1)[..., 0]
+        by = np.take_along_axis(oy, best, -1)[..., 0]
         dist = np.sqrt(np.take_along_axis(d2, best, -1)[..., 0])
+        pos = np.stack([bx, by], axis=-1)
+        if self._none.any():
+            pos[self._none] = np.nan
+            dist[self._none] = np.inf
         return pos, dist

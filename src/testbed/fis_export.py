@@ -1,0 +1,484 @@
+"""Export a MamdaniFIS to scikit-fuzzy, MATLAB ``.fis`` text and JSON-friendly dicts, and back.
+
+scikit-fuzzy 0.5.0 notes (read from ``skfuzzy/control``): AND is ``np.fmin``, accumulation is
+``np.fmax``, implication clips each term at its activation (``np.minimum``), and a weighted
+consequent ``term % w`` activates with ``rule strength * w`` -- the same semantics as ours.
+"""
+
+import re
+from typing import Any
+
+import numpy as np
+
+from testbed.fis import FISParams, FISStructure, MamdaniFIS, Variable
+
+__all__ = [
+    "FISFileError",
+    "fis_from_dict",
+    "fis_to_dict",
+    "parse_matlab_fis",
+    "skfuzzy_evaluate",
+    "to_matlab_fis",
+    "to_skfuzzy",
+]
+
+_SYSTEM_METHODS = {
+    "Type": "mamdani",
+    "AndMethod": "min",
+    "ImpMethod": "min",
+    "AggMethod": "max",
+    "DefuzzMethod": "centroid",
+}
+_SECTION_RE = re.compile(r"^\[(\w+)\]$")
+_MF_RE = re.compile(r"^'(?P<name>[^']*)'\s*:\s*'(?P<kind>[^']*)'\s*,\s*\[(?P<params>[^\]]*)\]$")
+_RULE_RE = re.compile(
+    r"^(?P<ante>[-\d\s]+),(?P<cons>[-\d\s]+)\((?P<weight>[^)]*)\)\s*:\s*(?P<conn>\d+)$"
+)
+_AND_CONNECTION = 1
+
+
+def _universe(lo: float, hi: float, n_points: int, breakpoints: np.ndarray) -> np.ndarray:
+    """``linspace(lo, hi, n_points)`` united with the breakpoints that lie in ``[lo, hi]``."""
+    inside = breakpoints[(breakpoints >= lo) & (breakpoints <= hi)]
+    return np.union1d(np.linspace(lo, hi, n_points), inside)
+
+
+def _input_breakpoints(mfs: np.ndarray) -> np.ndarray:
+    """Corners of the input triangles, plus the float just outside each vertical side.
+
+    The extra points make skfuzzy's linear interpolation exact next to a vertical side.
+    """
+    a, b, c = mfs[:, 0], mfs[:, 1], mfs[:, 2]
+    extra = [np.nextafter(a[a == b], -np.inf), np.nextafter(c[b == c], np.inf)]
+    return np.concatenate([mfs.ravel(), *extra])
+
+
+def output_span(output_mfs: np.ndarray) -> tuple[float, float]:
+    """Span ``(min a, max c)`` of one output's full triangles ``(n_terms, 3)``."""
+    return float(output_mfs[:, 0].min()), float(output_mfs[:, 2].max())
+
+
+def to_skfuzzy(fis: MamdaniFIS, n_points: int = 2001):
+    """Build the equivalent ``skfuzzy.control.ControlSystem``.
+
+    Input universes are ``linspace(lo, hi, n_points)`` united with the MF breakpoints, so the
+    input memberships skfuzzy interpolates are exact. Output universes span the full triangles
+    (skfuzzy would otherwise truncate them) united with their breakpoints. Rules of weight 0
+    are kept (``term % 0.0``) so that the structure is the same.
+
+    Args:
+        fis: The FIS to export.
+        n_points: Points of the linspace part of each universe.
+
+    Returns:
+        A ``skfuzzy.control.ControlSystem``.
+    """
+    import skfuzzy
+    from skfuzzy import control
+
+    st, p = fis.structure, fis.params
+    antecedents = []
+    for i, var in enumerate(st.inputs):
+        mfs = p.input_mfs[0, i]
+        ant = control.Antecedent(_universe(var.lo, var.hi, n_points, _input_breakpoints(mfs)),
+                                 var.name)  # fmt: skip
+        for t, term in enumerate(var.terms):
+            ant[term] = skfuzzy.trimf(ant.universe, mfs[t])
+        antecedents.append(ant)
+    consequents = []
+    for o, var in enumerate(st.outputs):
+        mfs = p.output_mfs[0, o]
+        lo, hi = output_span(mfs)
+        con = control.Consequent(_universe(lo, hi, n_points, mfs.ravel()), var.name,
+                                 defuzzify_method="centroid")  # fmt: skip
+        for t, term in enumerate(var.terms):
+            con[term] = skfuzzy.trimf(con.universe, mfs[t])
+        consequents.append(con)
+    rules = [
+        _skfuzzy_rule(control, st, p, r, antecedents, consequents) for r in range(st.n_rules)
+    ]
+    return control.ControlSystem(rules)
+
+
+def _skfuzzy_rule(control, st: FISStructure, p: FISParams, r: int, antecedents, consequents):
+    clause = None
+    for i, t in enumerate(st.antecedents[r]):
+        term = antecedents[i][st.inputs[i].terms[t]]
+        clause = term if clause is None else clause & term
+    weight = float(p.weights[0, r])
+    then = tuple(
+        consequents[o][st.outputs[o].terms[k]] % weight for o, k in enumerate(p.consequents[0, r])
+    )
+    return control.Rule(clause, then, label=f"rule{r + 1}")
+
+
+def skfuzzy_evaluate(fis: MamdaniFIS, x: np.ndarray, n_points: int = 2001) -> np.ndarray:
+    """Run ``ControlSystemSimulation`` one row at a time.
+
+    Args:
+        fis: The FIS.
+        x: ``(M, n_inputs)`` crisp inputs.
+        n_points: Universe resolution passed to :func:`to_skfuzzy`.
+
+    Returns:
+        ``(M, n_outputs)``; NaN where skfuzzy cannot defuzzify (no rule fires).
+    """
+    from skfuzzy import control
+
+    sim = control.ControlSystemSimulation(to_skfuzzy(fis, n_points))
+    return simulate_rows(sim, fis.structure, x)
+
+
+def simulate_rows(sim, structure: FISStructure, x: np.ndarray) -> np.ndarray:
+    """Feed rows of ``x`` to a prepared ``ControlSystemSimulation`` one at a time.
+
+    Args:
+        sim: A ``skfuzzy.control.ControlSystemSimulation``.
+        structure: Gives the input and output names.
+        x: ``(M, n_inputs)`` crisp inputs.
+
+    Returns:
+        ``(M, n_outputs)``; NaN where skfuzzy produced no output.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=np.float64))
+    out = np.full((x.shape[0], structure.n_outputs), np.nan)
+    in_names = [v.name for v in structure.inputs]
+    out_names = [v.name for v in structure.outputs]
+    for m, row in enumerate(x):
+        for name, value in zip(in_names, row, strict=True):
+            sim.input[name] = float(value)
+        sim.compute()
+        # skfuzzy (lenient) silently drops outputs whose aggregated membership is empty.
+        out[m] = [sim.output.get(name, np.nan) for name in out_names]
+    return out
+
+
+def _num(v: float) -> str:
+    """Shortest repr that round-trips exactly."""
+    return repr(float(v))
+
+
+def _check_name(name: str) -> str:
+    if "'" in name or "\n" in name:
+        raise ValueError(f"name {name!r} cannot be written to a .fis file")
+    return name
+
+
+def _variable_section(kind: str, idx: int, var: Variable, lo, hi, mfs: np.ndarray) -> list[str]:
+    lines = [
+        f"[{kind}{idx}]",
+        f"Name='{_check_name(var.name)}'",
+        f"Range=[{_num(lo)} {_num(hi)}]",
+        f"NumMFs={len(var.terms)}",
+    ]
+    for t, term in enumerate(var.terms):
+        abc = " ".join(_num(v) for v in mfs[t])
+        lines.append(f"MF{t + 1}='{_check_name(term)}':'trimf',[{abc}]")
+    return [*lines, ""]
+
+
+def to_matlab_fis(fis: MamdaniFIS, name: str) -> str:
+    """Write MATLAB Fuzzy Logic Toolbox classic ``.fis`` text.
+
+    Numbers use the shortest exact repr, so :func:`parse_matlab_fis` round-trips the arrays
+    exactly.
+
+    Args:
+        fis: The FIS.
+        name: System name.
+
+    Returns:
+        The file contents.
+    """
+    st, p = fis.structure, fis.params
+    lines = [
+        "[System]",
+        f"Name='{_check_name(name)}'",
+        "Type='mamdani'",
+        "Version=2.0",
+        f"NumInputs={st.n_inputs}",
+        f"NumOutputs={st.n_outputs}",
+        f"NumRules={st.n_rules}",
+        "AndMethod='min'",
+        "OrMethod='max'",
+        "ImpMethod='min'",
+        "AggMethod='max'",
+        "DefuzzMethod='centroid'",
+        "",
+    ]
+    for i, var in enumerate(st.inputs):
+        lines += _variable_section("Input", i + 1, var, var.lo, var.hi, p.input_mfs[0, i])
+    for o, var in enumerate(st.outputs):
+        # MATLAB truncates output MFs at Range; we do not. Widening Range to cover the full
+        # triangles makes MATLAB aggregate (and defuzzify) the same membership function.
+        lo, hi = output_span(p.output_mfs[0, o])
+        lines += _variable_section(
+            "Output", o + 1, var, min(var.lo, lo), max(var.hi, hi), p.output_mfs[0, o]
+        )
+    lines.append("[Rules]")
+    for r in range(st.n_rules):
+        ante = " ".join(str(t + 1) for t in st.antecedents[r])
+        cons = " ".join(str(k + 1) for k in p.consequents[0, r])
+        lines.append(f"{ante}, {cons} ({_num(p.weights[0, r])}) : {_AND_CONNECTION}")
+    return "\n".join(lines) + "\n"
+
+
+class FISFileError(ValueError):
+    """A malformed or unsupported ``.fis`` file."""
+
+
+def _sections(text: str) -> dict[str, list[str]]:
+    sections: dict[str, list[str]] = {}
+    current = None
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith(("%", "#")):
+            continue
+        match = _SECTION_RE.match(line)
+        if match:
+            current = match.group(1)
+            if current in sections:
+                raise FISFileError(f"duplicate section [{current}]")
+            sections[current] = []
+        elif current is None:
+            raise FISFileError(f"line outside any section: {line!r}")
+        else:
+            sections[current].append(line)
+    return sections
+
+
+def _key_values(section: str, lines: list[str]) -> dict[str, str]:
+    values = {}
+    for line in lines:
+        key, sep, value = line.partition("=")
+        if not sep:
+            raise FISFileError(f"[{section}]: expected key=value, got {line!r}")
+        values[key.strip()] = value.strip()
+    return values
+
+
+def _get(section: str, values: dict[str, str], key: str) -> str:
+    if key not in values:
+        raise FISFileError(f"[{section}]: missing {key}")
+    return values[key]
+
+
+def _string(section: str, values: dict[str, str], key: str) -> str:
+    value = _get(section, values, key)
+    if len(value) < 2 or value[0] != "'" or value[-1] != "'":
+        raise FISFileError(f"[{section}]: {key} must be a quoted string, got {value}")
+    return value[1:-1]
+
+
+def _count(section: str, values: dict[str, str], key: str) -> int:
+    value = _get(section, values, key)
+    try:
+        n = int(value)
+    except ValueError:
+        raise FISFileError(f"[{section}]: {key} must be an integer, got {value!r}") from None
+    if n < 1:
+        raise FISFileError(f"[{section}]: {key} must be positive, got {n}")
+    return n
+
+
+def _floats(section: str, what: str, text: str, n: int) -> list[float]:
+    parts = text.replace(",", " ").split()
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        raise FISFileError(f"[{section}]: bad number in {what} [{text}]") from None
+    if len(vals) != n or not all(np.isfinite(vals)):
+        raise FISFileError(f"[{section}]: {what} needs {n} finite numbers, got [{text}]")
+    return vals
+
+
+def _parse_variable(section: str, lines: list[str]) -> tuple[Variable, np.ndarray]:
+    values = _key_values(section, lines)
+    name = _string(section, values, "Name")
+    lo, hi = _floats(section, "Range", _get(section, values, "Range").strip("[]"), 2)
+    n_mfs = _count(section, values, "NumMFs")
+    terms, mfs = [], []
+    for t in range(1, n_mfs + 1):
+        spec = _get(section, values, f"MF{t}")
+        match = _MF_RE.match(spec)
+        if not match:
+            raise FISFileError(f"[{section}]: cannot parse MF{t}={spec}")
+        if match.group("kind") != "trimf":
+            raise FISFileError(f"[{section}]: MF{t} is {match.group('kind')!r}, only 'trimf'")
+        terms.append(match.group("name"))
+        mfs.append(_floats(section, f"MF{t}", match.group("params"), 3))
+    extra = sorted(k for k in values if k.startswith("MF") and k[2:].isdigit() and
+                   int(k[2:]) > n_mfs)  # fmt: skip
+    if extra:
+        raise FISFileError(f"[{section}]: NumMFs={n_mfs} but found {extra[0]}")
+    try:
+        var = Variable(name, lo, hi, tuple(terms))
+    except ValueError as err:
+        raise FISFileError(f"[{section}]: {err}") from None
+    return var, np.array(mfs)
+
+
+def _parse_rule(line: str, n_in: int, n_out: int) -> tuple[list[int], list[int], float]:
+    match = _RULE_RE.match(line)
+    if not match:
+        raise FISFileError(f"[Rules]: cannot parse rule line {line!r}")
+    try:
+        ante = [int(v) for v in match.group("ante").split()]
+        cons = [int(v) for v in match.group("cons").split()]
+        weight = float(match.group("weight"))
+    except ValueError:
+        raise FISFileError(f"[Rules]: bad number in rule line {line!r}") from None
+    if len(ante) != n_in or len(cons) != n_out:
+        raise FISFileError(
+            f"[Rules]: rule {line!r} needs {n_in} antecedents and {n_out} consequents"
+        )
+    if min(ante) < 1 or min(cons) < 1:
+        raise FISFileError(
+            f"[Rules]: rule {line!r} uses 0 (don't care) or negation (NOT), which is unsupported"
+        )
+    if int(match.group("conn")) != _AND_CONNECTION:
+        raise FISFileError(f"[Rules]: rule {line!r} is not an AND (connection 1) rule")
+    return [v - 1 for v in ante], [v - 1 for v in cons], weight
+
+
+def parse_matlab_fis(text: str) -> MamdaniFIS:
+    """Parse MATLAB classic ``.fis`` text written for a Mamdani, triangular, min/max FIS.
+
+    Args:
+        text: File contents.
+
+    Returns:
+        The FIS. Output variable ranges are taken from ``Range`` (see :func:`to_matlab_fis`).
+
+    Raises:
+        FISFileError: On a missing section or key, wrong counts, a non-``trimf`` MF, an
+            unsupported method, or a bad rule line.
+    """
+    sections = _sections(text)
+    if "System" not in sections:
+        raise FISFileError("missing section [System]")
+    system = _key_values("System", sections["System"])
+    for key, expected in _SYSTEM_METHODS.items():
+        got = _string("System", system, key)
+        if got != expected:
+            raise FISFileError(f"[System]: {key}={got!r} is unsupported, need {expected!r}")
+    counts = [_count("System", system, k) for k in ("NumInputs", "NumOutputs", "NumRules")]
+    n_in, n_out, n_rules = counts
+    inputs = [_parse_variable(s, _section(sections, s)) for s in _names("Input", n_in)]
+    outputs = [_parse_variable(s, _section(sections, s)) for s in _names("Output", n_out)]
+    for kind, n in (("Input", n_in), ("Output", n_out)):
+        if f"{kind}{n + 1}" in sections:
+            raise FISFileError(f"[System]: Num{kind}s={n} but found [{kind}{n + 1}]")
+    rules = [_parse_rule(line, n_in, n_out) for line in _section(sections, "Rules")]
+    if len(rules) != n_rules:
+        raise FISFileError(f"[Rules]: NumRules={n_rules} but found {len(rules)} rule lines")
+    try:
+        structure = FISStructure(
+            tuple(v for v, _ in inputs), tuple(v for v, _ in outputs), [r[0] for r in rules]
+        )
+        params = FISParams.single(
+            _stack_mfs(inputs), _stack_mfs(outputs), [r[1] for r in rules], [r[2] for r in rules]
+        )
+        return MamdaniFIS(structure, params)
+    except ValueError as err:
+        raise FISFileError(f"inconsistent FIS: {err}") from None
+
+
+def _names(kind: str, n: int) -> list[str]:
+    return [f"{kind}{i}" for i in range(1, n + 1)]
+
+
+def _section(sections: dict[str, list[str]], name: str) -> list[str]:
+    if name not in sections:
+        raise FISFileError(f"missing section [{name}]")
+    return sections[name]
+
+
+def _stack_mfs(variables: list[tuple[Variable, np.ndarray]]) -> np.ndarray:
+    shapes = {mfs.shape for _, mfs in variables}
+    if len(shapes) != 1:
+        raise FISFileError("all inputs (and all outputs) must have the same number of MFs")
+    return np.stack([mfs for _, mfs in variables])
+
+
+def _variable_dict(var: Variable) -> dict[str, Any]:
+    return {"name": var.name, "lo": var.lo, "hi": var.hi, "terms": list(var.terms)}
+
+
+def fis_to_dict(fis: MamdaniFIS) -> dict[str, Any]:
+    """JSON-friendly dict (plain lists of floats and ints).
+
+    Args:
+        fis: The FIS.
+
+    Returns:
+        Keys ``inputs``, ``outputs``, ``antecedents``, ``input_mfs``, ``output_mfs``,
+        ``consequents``, ``weights``.
+    """
+    st, p = fis.structure, fis.params
+    return {
+        "inputs": [_variable_dict(v) for v in st.inputs],
+        "outputs": [_variable_dict(v) for v in st.outputs],
+        "antecedents": st.antecedents.tolist(),
+        "input_mfs": p.input_mfs[0].tolist(),
+        "output_mfs": p.output_mfs[0].tolist(),
+        "consequents": p.consequents[0].tolist(),
+        "weights": p.weights[0].tolist(),
+    }
+
+
+_DICT_KEYS = ("inputs", "outputs", "antecedents", "input_mfs", "output_mfs", "consequents",
+              "weights")  # fmt: skip
+
+
+def _variable_from(key: str, i: int, d: Any) -> Variable:
+    try:
+        return Variable(d["name"], d["lo"], d["hi"], tuple(d["terms"]))
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"bad {key}[{i}]: {err!r}") from None
+
+
+def _array_from(key: str, value: Any, dtype) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=dtype)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"bad {key}: {err}") from None
+    if dtype is int and not np.array_equal(arr, np.array(value, dtype=float)):
+        raise ValueError(f"bad {key}: expected integers")
+    return arr
+
+
+def fis_from_dict(d: dict[str, Any]) -> MamdaniFIS:
+    """Inverse of :func:`fis_to_dict`.
+
+    Args:
+        d: The dict.
+
+    Returns:
+        The FIS.
+
+    Raises:
+        ValueError: Naming the missing or bad key.
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"expected a dict, got {type(d).__name__}")
+    missing = [k for k in _DICT_KEYS if k not in d]
+    if missing:
+        raise ValueError(f"missing key {missing[0]!r}")
+    inputs = tuple(_variable_from("inputs", i, v) for i, v in enumerate(d["inputs"]))
+    outputs = tuple(_variable_from("outputs", i, v) for i, v in enumerate(d["outputs"]))
+    arrays = {
+        k: _array_from(k, d[k], float if "mfs" in k or k == "weights" else int)
+        for k in _DICT_KEYS[2:]
+    }
+    try:
+        structure = FISStructure(inputs, outputs, arrays["antecedents"])
+    except ValueError as err:
+        raise ValueError(f"bad antecedents/inputs/outputs: {err}") from None
+    try:
+        params = FISParams.single(
+            arrays["input_mfs"], arrays["output_mfs"], arrays["consequents"], arrays["weights"]
+        )
+        return MamdaniFIS(structure, params)
+    except ValueError as err:
+        raise ValueError(f"bad parameter keys: {err}") from None

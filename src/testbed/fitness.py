@@ -1,0 +1,126 @@
+"""GA fitness: total path length plus named penalty terms, over all training scenarios.
+
+For one episode, the terms are (all in "metres of path", to be minimized):
+
+* ``path_length``: the team's total path length (paper Eq. 10, sum of d_i);
+* ``collision``: ``collision`` plus ``remaining`` times the distance still to go (sum over
+  robots), when a robot hit an obstacle or left the map;
+* ``tolerance``: ``tolerance`` plus ``remaining`` times the distance beyond the tolerance
+  (sum over robots), when the team did not end within tolerance (timeout, stall);
+* ``tilt``: ``tilt`` plus ``tilt_per_deg`` per degree, when the box's max |roll| or |pitch|
+  exceeded the limit;
+* ``physics``: ``physics`` when the simulation failed;
+* ``energy``: ``energy_per_kj`` per kJ of positive actuator work (0 by default; MuJoCo only).
+
+A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each named sum.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from testbed.episode import EpisodeResult, StallRule, run_episodes
+from testbed.ga import Evaluation
+from testbed.genome import Universes
+from testbed.gfs import GFSController
+from testbed.metrics import path_lengths
+from testbed.scenario import load_scenario
+from testbed.world import World, build_world
+
+TERM_NAMES = ("path_length", "collision", "tolerance", "tilt", "physics", "energy")
+
+
+@dataclass(frozen=True)
+class Penalties:
+    """Penalty weights (see the module docstring), in metres of path unless noted."""
+
+    collision: float = 1000.0
+    tolerance: float = 200.0
+    remaining: float = 10.0  # per metre left to go [-]
+    tilt: float = 100.0
+    tilt_per_deg: float = 50.0  # per degree over the limit [m/deg]
+    physics: float = 5000.0
+    energy_per_kj: float = 0.0  # per kJ of positive actuator work [m/kJ]
+
+
+def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str, float]:
+    """The named fitness terms of one episode."""
+    sc = world.scenario
+    err = result.target_distance[-1]
+    left = float(np.maximum(err - sc.limits.target_tolerance_m, 0.0).sum())
+    terms = dict.fromkeys(TERM_NAMES, 0.0)
+    terms["path_length"] = float(path_lengths(result.robot_pos).sum())
+    if result.reason == "physics":
+        terms["physics"] = p.physics
+    elif result.collided:
+        terms["collision"] = p.collision + p.remaining * float(err.sum())
+    elif not result.success:
+        terms["tolerance"] = p.tolerance + p.remaining * left
+    rpy = np.degrees(np.abs(result.rpy[:, :2])) if result.t.size else np.zeros((1, 2))
+    excess = float(rpy.max()) - sc.traversability.max_slope_deg
+    if excess > 0:
+        terms["tilt"] = p.tilt + p.tilt_per_deg * excess
+    energy = float(result.energy_j[-1]) if result.energy_j.size else float("nan")
+    if p.energy_per_kj and np.isfinite(energy):
+        terms["energy"] = p.energy_per_kj * energy / 1000.0
+    return terms
+
+
+_WORLDS: dict[tuple[str, ...], list[World]] = {}
+
+
+def _worlds(paths: tuple[str, ...]) -> list[World]:
+    """Worlds for the scenario files, built once per process (workers reuse them)."""
+    if paths not in _WORLDS:
+        _WORLDS[paths] = [build_world(load_scenario(Path(p))) for p in paths]
+    return _WORLDS[paths]
+
+
+@dataclass(frozen=True)
+class TrainingObjective:
+    """Picklable fitness of a chunk of genomes: every genome on every scenario, in lockstep.
+
+    Attributes:
+        scenarios: Scenario file paths (absolute).
+        physics: "mujoco" or "kinematic".
+        penalties: Penalty weights.
+        universes: FIS variable ranges.
+        stall: Stall rule that ends stuck training episodes early (None to disable).
+    """
+
+    scenarios: tuple[str, ...]
+    physics: str = "mujoco"
+    penalties: Penalties = field(default_factory=Penalties)
+    universes: Universes = field(default_factory=Universes)
+    stall: StallRule | None = field(default_factory=StallRule)
+
+    def episodes(self, genomes: np.ndarray) -> tuple[list[World], list[EpisodeResult]]:
+        """Run every genome on every scenario; results are genome-major."""
+        worlds = _worlds(self.scenarios)
+        g = np.atleast_2d(genomes)
+        batch_worlds = [w for _ in range(g.shape[0]) for w in worlds]
+        ctrl = GFSController(np.repeat(g, len(worlds), axis=0), self.universes)
+        return batch_worlds, run_episodes(batch_worlds, ctrl, self.physics, stall=self.stall)
+
+    def __call__(self, genomes: np.ndarray) -> list[Evaluation]:
+        """One Evaluation per genome: fitness = sum of the terms over the scenarios."""
+        worlds, results = self.episodes(genomes)
+        n_s = len(self.scenarios)
+        out = []
+        for k in range(len(results) // n_s):
+            total = dict.fromkeys(TERM_NAMES, 0.0)
+            for j in range(n_s):
+                terms = episode_terms(results[k * n_s + j], worlds[k * n_s + j], self.penalties)
+                for name, value in terms.items():
+                    total[name] += value
+            out.append(Evaluation(fitness=sum(total.values()), terms=total))
+        return out
+
+
+def scenario_paths(paths: Sequence[Path]) -> tuple[str, ...]:
+    """Absolute path strings (the objective's cache key, stable across processes)."""
+    return tuple(str(Path(p).resolve()) for p in paths)

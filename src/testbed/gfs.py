@@ -1,0 +1,146 @@
+"""The genetic fuzzy controller: two Mamdani FISs per robot (paper Section 3, Eqs. 6-9).
+
+Each robot evaluates, from its own observation only:
+
+* FIS1 (d_t, |alpha_t|) -> (v_t, beta_t) and FIS2 (d_o, |alpha_o|) -> (v_o, beta_o);
+* its command ``v_t [cos(rho + s_t beta_t), sin(...)] + v_o [cos(rho - s_o beta_o), sin(...)]``
+  where rho is the robot's heading (see `testbed.sensing`) and ``s = sign(alpha)``
+  (+1 at alpha = 0).
+
+Reading of the paper: its alpha is the unsigned arccos angle, so a correction beta cannot
+say which way to turn. We feed the FISs ``|alpha|`` and mirror the output: FIS1 turns
+towards the target's side, FIS2 turns away from the obstacle's side (beta_o = pi - |alpha_o|
+points straight away). The rule base is thus left-right symmetric, as the task is. Where no
+rule fires, a FIS outputs 0 speed (that robot's term of the command vanishes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from testbed.errors import ControllerFileError
+from testbed.fis import FISParams, evaluate
+from testbed.genome import N_GENES, DecodedGenomes, Universes, decode, structures
+from testbed.sensing import Observation
+
+
+def _sign(a: np.ndarray) -> np.ndarray:
+    return np.where(a < 0, -1.0, 1.0)
+
+
+def _repeat_rows(p: FISParams, n: int) -> FISParams:
+    """Each of the E parameter rows repeated n times (E*n rows: episode-major, then robot)."""
+    if p.batch == 1:
+        return p
+    return FISParams(*(np.repeat(a, n, axis=0)
+                       for a in (p.input_mfs, p.output_mfs, p.consequents, p.weights)))
+
+
+@dataclass(frozen=True, eq=False)
+class GFSController:
+    """Genetic fuzzy controller for B episodes; genome row e drives episode e (or all, if 1).
+
+    Attributes:
+        genomes: (E, 74) genomes in [0, 1]; E == 1 or E == number of episodes.
+        universes: Variable ranges.
+    """
+
+    genomes: np.ndarray
+    universes: Universes = field(default_factory=Universes)
+    name: str = "gfs"
+
+    def __post_init__(self) -> None:
+        g = np.atleast_2d(np.asarray(self.genomes, dtype=float))
+        object.__setattr__(self, "genomes", g)
+        object.__setattr__(self, "_decoded", decode(g, self.universes))
+        object.__setattr__(self, "_structures", structures(self.universes))
+        object.__setattr__(self, "_rows", {})
+
+    @property
+    def decoded(self) -> DecodedGenomes:
+        """The FIS parameters of every genome."""
+        return self._decoded  # type: ignore[attr-defined]
+
+    def _row_params(self, b: int, n: int) -> tuple[FISParams, FISParams]:
+        cache: dict = self._rows  # type: ignore[attr-defined]
+        if (b, n) not in cache:
+            e = self.genomes.shape[0]
+            if e not in (1, b):
+                raise ValueError(f"{e} genomes cannot drive {b} episodes")
+            cache[(b, n)] = (_repeat_rows(self.decoded.target, n),
+                             _repeat_rows(self.decoded.obstacle, n))
+        return cache[(b, n)]
+
+    def fis_outputs(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """Raw FIS outputs (B*N, 2) each: (v_t, beta_t) and (v_o, beta_o)."""
+        b, n = obs.target_distance.shape
+        p1, p2 = self._row_params(b, n)
+        s1, s2 = self._structures  # type: ignore[attr-defined]
+        x1 = np.stack([obs.target_distance.ravel(), np.abs(obs.target_angle).ravel()], axis=1)
+        d_o = np.where(np.isfinite(obs.obstacle_distance), obs.obstacle_distance,
+                       s2.inputs[0].hi).ravel()
+        x2 = np.stack([d_o, np.abs(obs.obstacle_angle).ravel()], axis=1)
+        y1, _ = evaluate(s1, p1, x1, default=0.0)
+        y2, _ = evaluate(s2, p2, x2, default=0.0)
+        return y1, y2
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        """(B, N, 2) world-frame velocity commands, each robot from its own row of obs."""
+        b, n = obs.target_distance.shape
+        y1, y2 = self.fis_outputs(obs)
+        rho = obs.heading.ravel()
+        v_t, beta_t = np.maximum(y1[:, 0], 0.0), y1[:, 1]
+        v_o, beta_o = np.maximum(y2[:, 0], 0.0), y2[:, 1]
+        dir_t = rho + _sign(obs.target_angle.ravel()) * beta_t
+        dir_o = rho - _sign(obs.obstacle_angle.ravel()) * beta_o
+        vx = v_t * np.cos(dir_t) + v_o * np.cos(dir_o)
+        vy = v_t * np.sin(dir_t) + v_o * np.sin(dir_o)
+        return np.stack([vx, vy], axis=1).reshape(b, n, 2)
+
+
+def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any]
+                    ) -> dict[str, Any]:
+    """A controller file's JSON document for one genome (with the decoded FISs)."""
+    from testbed.fis_export import fis_to_dict
+    from testbed.genome import fis_pair
+
+    f1, f2 = fis_pair(genome, universes)
+    return {
+        "type": "gfs",
+        "format_version": 1,
+        "genome": [float(v) for v in np.asarray(genome, dtype=float)],
+        "universes": {k: float(v) for k, v in universes.__dict__.items()},
+        "fis": {"target": fis_to_dict(f1), "obstacle": fis_to_dict(f2)},
+        **extra,
+    }
+
+
+def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
+    """Rebuild a GFS controller from its file; the genome is authoritative.
+
+    Raises:
+        ControllerFileError: For a missing or malformed genome or universes.
+    """
+    genome = data.get("genome")
+    if (not isinstance(genome, list) or len(genome) != N_GENES
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in genome)):
+        raise ControllerFileError(f"{where}: 'genome' must be a list of {N_GENES} numbers")
+    g = np.asarray(genome, dtype=float)
+    if not np.isfinite(g).all() or g.min() < 0 or g.max() > 1:
+        raise ControllerFileError(f"{where}: genome genes must be finite and in [0, 1]")
+    raw = data.get("universes", {})
+    valid = set(Universes.__dataclass_fields__)
+    if not isinstance(raw, dict) or set(raw) - valid:
+        bad = sorted(set(raw) - valid) if isinstance(raw, dict) else ["(not an object)"]
+        raise ControllerFileError(f"{where}: unknown universe {bad[0]!r} "
+                                  f"(valid: {', '.join(sorted(valid))})")
+    try:
+        universes = Universes(**{k: float(v) for k, v in raw.items()})
+    except (TypeError, ValueError):
+        raise ControllerFileError(f"{where}: universes must be numbers") from None
+    if min(universes.__dict__.values()) <= 0:
+        raise ControllerFileError(f"{where}: universes must be positive")
+    return GFSController(g, universes)

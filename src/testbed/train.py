@@ -1,0 +1,195 @@
+"""CLI: ``python -m testbed.train``: tune the fuzzy controllers with a GA, episodes in the loop."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from testbed.checkpoint import atomic_write_json, atomic_write_text
+from testbed.cli import run_cli
+from testbed.errors import TestbedError
+from testbed.evaluate import scenarios_dir
+from testbed.executors import EXECUTOR_NAMES, make_executor
+from testbed.fitness import TrainingObjective, scenario_paths
+from testbed.ga import GAConfig, GAResult, GenerationRecord, run_ga
+from testbed.genome import N_GENES
+from testbed.gfs import controller_dict
+from testbed.physics import BACKENDS
+from testbed.scenario import load_scenario
+
+DEFAULT_TRAINING = ("train-1", "train-2")
+_PACKAGES = ("testbed", "mujoco", "numpy", "scipy", "scikit-fuzzy", "deap")
+_RUN_FILE = "run.json"
+
+
+class RunError(TestbedError):
+    """A run directory cannot be used (missing for --resume, or settings differ)."""
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages that decide a result."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _scenario_list(names: list[str] | None) -> list[Path]:
+    """Scenario arguments: file paths, or names of files in scenarios/."""
+    paths = []
+    for item in names or list(DEFAULT_TRAINING):
+        p = Path(item)
+        if not p.suffix:
+            p = scenarios_dir() / f"{item}.toml"
+        load_scenario(p)  # validate early, with a clear message
+        paths.append(p)
+    return paths
+
+
+class Progress:
+    """A tqdm progress bar over generations: best and mean fitness, evaluations/s, ETA."""
+
+    def __init__(self, total: int, start: int = 0) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total + 1, initial=start, unit="gen", dynamic_ncols=True,
+                        file=sys.stderr, desc="training")
+
+    def __call__(self, rec: GenerationRecord) -> None:
+        """Update after a generation."""
+        self.bar.set_postfix_str(f"gen {rec.generation} best {rec.best_fitness:.2f} "
+                                 f"mean {rec.mean_fitness:.1f} {rec.evals_per_s:.1f} eval/s")
+        self.bar.update(1)
+
+    def close(self) -> None:
+        """Finish the bar."""
+        self.bar.close()
+
+
+def plot_curve(result: GAResult, path: Path) -> Path:
+    """The training curve: best and mean fitness per generation."""
+    from testbed.plots import plt
+
+    gens = [r.generation for r in result.history]
+    fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    ax.plot(gens, [r.best_fitness for r in result.history], label="best", color="tab:blue")
+    ax.plot(gens, [r.mean_fitness for r in result.history], label="mean", color="tab:orange",
+            alpha=0.7)
+    ax.set_yscale("log")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("fitness (total path length + penalties) [m]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title(f"training: best {result.best_evaluation.fitness:.2f} m "
+                 f"(stopped: {result.stopped_because})")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _run_settings(args: argparse.Namespace, scenarios: list[Path]) -> dict[str, Any]:
+    return {"scenarios": [str(p.resolve()) for p in scenarios], "physics": args.physics}
+
+
+def train(args: argparse.Namespace) -> Path:
+    """Run (or resume) a training run and write its outputs; returns controller.json."""
+    run_dir: Path = args.resume or args.out
+    resume = args.resume is not None
+    settings_path = run_dir / _RUN_FILE
+    if resume:
+        if not settings_path.exists():
+            raise RunError(f"{run_dir}: no training run to resume (no {_RUN_FILE})")
+        saved = json.loads(settings_path.read_text())
+        scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
+        args.physics = saved["settings"]["physics"]
+        config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
+            ("generations", args.generations), ("stall_generations", args.stall)) if v}})
+    else:
+        scenarios = _scenario_list(args.scenarios)
+        config = GAConfig(population=args.population, generations=args.generations or 100,
+                          stall_generations=args.stall or 20, seed=args.seed)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(settings_path, {"settings": _run_settings(args, scenarios),
+                                          "ga": config.__dict__})
+    objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics)
+    t0 = time.perf_counter()
+    progress = Progress(config.generations)
+    with make_executor(args.executor, args.workers) as executor:
+        try:
+            result = run_ga(config, N_GENES, objective, executor=executor, run_dir=run_dir,
+                            resume=resume, on_generation=progress)
+        finally:
+            progress.close()
+    wall = time.perf_counter() - t0
+    extra = {
+        "training": {
+            "scenarios": [load_scenario(p).name for p in scenarios],
+            "scenario_files": [str(p) for p in scenarios],
+            "physics": args.physics,
+            "seed": config.seed,
+            "ga": config.__dict__,
+            "generations_run": result.generations_run,
+            "stopped_because": result.stopped_because,
+            "wall_s_this_session": wall,
+        },
+        "fitness": result.best_evaluation.fitness,
+        "fitness_terms": dict(result.best_evaluation.terms),
+        "versions": package_versions(),
+    }
+    doc = controller_dict(result.best_genome, objective.universes, extra)
+    out = run_dir / "controller.json"
+    atomic_write_json(out, doc)
+    _export_matlab(result.best_genome, objective.universes, run_dir)
+    plot_curve(result, run_dir / "training_curve.png")
+    return out
+
+
+def _export_matlab(genome, universes, run_dir: Path) -> None:  # noqa: ANN001
+    from testbed.fis_export import to_matlab_fis
+    from testbed.genome import fis_pair
+
+    for fis, name in zip(fis_pair(genome, universes), ("fis1_target", "fis2_obstacle"),
+                         strict=True):
+        atomic_write_text(run_dir / f"{name}.fis", to_matlab_fis(fis, name))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(prog="python -m testbed.train", description=__doc__)
+    p.add_argument("--scenarios", nargs="+", help="scenario files or names in scenarios/ "
+                   f"(default: {' '.join(DEFAULT_TRAINING)})")
+    p.add_argument("--physics", choices=BACKENDS, default="mujoco")
+    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (process, ray)")
+    p.add_argument("--population", type=int, default=64)
+    p.add_argument("--generations", type=int, default=None, help="default 100")
+    p.add_argument("--stall", type=int, default=None,
+                   help="stop after this many generations without improvement (default 20)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
+                   help="continue the run in RUN_DIR")
+    p.add_argument("--out", type=Path, default=Path("runs/default"), metavar="RUN_DIR")
+    args = p.parse_args(argv)
+
+    def body() -> int:
+        path = train(args)
+        doc = json.loads(path.read_text())
+        print(f"best fitness {doc['fitness']:.2f} m; terms "
+              + ", ".join(f"{k} {v:.2f}" for k, v in doc["fitness_terms"].items() if v))
+        print(f"wrote {path}")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

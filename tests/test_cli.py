@@ -1,0 +1,98 @@
+"""The map and evaluate command lines: files written, keys present, orientation kept."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from testbed import evaluate as evaluate_cli
+from testbed import map as map_cli
+from testbed.scenario import load_scenario
+from testbed.world import build_world
+
+
+def test_map_cli_writes_arrays_png_and_scene(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [20.0, 8.0], "radius": 2.0, "height_m": 2.0}]
+    path = write_scenario(flat_doc)
+    out = tmp_path / "map"
+    assert map_cli.main([str(path), "--out", str(out)]) == 0
+    for name in ("elevation.npy", "slope_deg.npy", "traversable.npy", "map.png", "scene.xml"):
+        assert (out / name).stat().st_size > 0
+    z = np.load(out / "elevation.npy")
+    trav = np.load(out / "traversable.npy")
+    assert z.shape == trav.shape == (61, 61)
+    # same orientation as the "file" source: row = y / res, column = x / res
+    assert z[16, 40] == z.max()
+    assert not trav[16, 40 + 5]  # the flank, 2.5 m east of the centre
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
+    assert model.nu == 8
+
+
+def test_evaluate_cli_outputs(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    path = write_scenario(flat_doc)
+    out = tmp_path / "ev"
+    assert evaluate_cli.main(["--scenario", str(path), "--controller", "apf", "--out",
+                              str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("success", "collided", "reason", "time_s", "path_length_m",
+                "path_length_total_m", "straight_line_total_m", "final_error_m",
+                "min_obstacle_distance_m", "max_abs_roll_deg", "max_abs_pitch_deg", "energy_j"):
+        assert key in metrics
+    assert metrics["success"] is True
+    hist = np.load(out / "history.npz")
+    n = len(hist["t"])
+    assert hist["robot_pos"].shape == (n, 4, 3)
+    assert hist["commands"].shape == (n, 4, 2)
+    assert hist["box_pos"].shape == (n, 3) and hist["box_quat"].shape == (n, 4)
+    assert hist["box_rpy"].shape == (n, 3)
+    assert hist["obstacle_distance"].shape == (n, 4)
+    for fig in ("trajectory.png", "positions.png", "obstacle_distance.png", "attitude.png"):
+        assert (out / fig).stat().st_size > 10_000
+
+
+def test_evaluate_kinematic_and_several(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    a = write_scenario(flat_doc, "a.toml")
+    flat_doc["name"] = "other"
+    b = write_scenario(flat_doc, "b.toml")
+    out = tmp_path / "ev"
+    assert evaluate_cli.main(["--scenario", str(a), "--scenario", str(b), "--physics",
+                              "kinematic", "--controller", "apf", "--out", str(out),
+                              "--no-figures"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [m["scenario"] for m in summary] == ["flat", "other"]
+    assert (out / "other" / "metrics.json").exists()
+    assert summary[0]["energy_j"] is None
+
+
+def test_bad_controller_file(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001
+    path = write_scenario(flat_doc)
+    bad = tmp_path / "c.json"
+    for text, expected in (("{nope", "not valid JSON"), ('{"type": "neural"}', "unknown"),
+                           ('{"type": "apf", "params": {"k_rap": 1}}', "k_rap")):
+        bad.write_text(text)
+        code = evaluate_cli.main(["--scenario", str(path), "--controller", str(bad), "--out",
+                                  str(tmp_path / "o")])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and expected in err[0]
+    assert evaluate_cli.main(["--scenario", str(path), "--controller", str(tmp_path / "none"),
+                              "--out", str(tmp_path / "o")]) == 2
+
+
+def test_module_entry_point_exit_status(tmp_path: Path) -> None:
+    """As a user runs it: `python -m testbed.map` on a missing file exits 2 in one line."""
+    proc = subprocess.run([sys.executable, "-m", "testbed.map", str(tmp_path / "x.toml"),
+                           "--out", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+
+
+def test_world_from_cli_scenario_matches(write_scenario, flat_doc) -> None:  # noqa: ANN001
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    assert world.tmap.traversable.all()
