@@ -198,23 +198,23 @@ class _Derived:
     in_left_deg: np.ndarray | None  # bool mask a == b, None if there is none
     in_right_deg: np.ndarray | None
     weights: np.ndarray  # (n_rules, Rw)
-    onehot: np.ndarray  # (n_rules, K, n_out, Rc) float
-    out_a: np.ndarray  # (K, n_out, Ro)
+    onehot: np.ndarray  # (n_rules, n_out, K, Rc) float
+    out_a: np.ndarray  # (K, n_out, 1, Ro)
     out_c: np.ndarray
     out_rise: np.ndarray  # 1 / (b - a)
     out_fall: np.ndarray  # 1 / (c - b)
     rise_j: np.ndarray  # (P,) clip level index of each rising-edge candidate
-    rise_a: np.ndarray  # (P, n_out, Ro) foot a_i of the rising edge
+    rise_a: np.ndarray  # (n_out, P, Ro) foot a_i of the rising edge
     rise_left: np.ndarray  # b_i - a_i
     rise_cross: np.ndarray  # crossing of rising edge i with falling edge j
     fall_j: np.ndarray  # (Q,)
-    fall_c: np.ndarray  # (Q, n_out, Ro) foot c_i of the falling edge
+    fall_c: np.ndarray  # (n_out, Q, Ro) foot c_i of the falling edge
     fall_right: np.ndarray  # c_i - b_i
     fall_cross: np.ndarray  # crossing of falling edge i with rising edge j
-    static: np.ndarray  # (S, n_out, Ro): feet and same-direction edge crossings
-    terms_i: np.ndarray  # (N,) the two terms each candidate row belongs to (static, rise, fall)
+    static: np.ndarray  # (n_out, S, Ro): feet and same-direction edge crossings
+    terms_i: np.ndarray  # (N,) the two terms each candidate belongs to (static, rise, fall)
     terms_j: np.ndarray
-    neutral: np.ndarray  # (n_out, Ro) min over the feet: where irrelevant candidates are parked
+    neutral: np.ndarray  # (n_out, 1, Ro) leftmost foot: where irrelevant candidates are parked
 
 
 @dataclass(frozen=True, eq=False)
@@ -343,24 +343,34 @@ def _derive(params: FISParams) -> _Derived:
         in_left_deg=left_deg if left_deg.any() else None,
         in_right_deg=right_deg if right_deg.any() else None,
         weights=_rows_last(params.weights),
-        onehot=_rows_last(onehot.transpose(0, 1, 3, 2).astype(np.float64)),
-        out_a=a,
-        out_c=c,
-        out_rise=1.0 / out_left,
-        out_fall=1.0 / out_right,
+        onehot=_rows_last(onehot.astype(np.float64)),
+        out_a=_per_term(a),
+        out_c=_per_term(c),
+        out_rise=_per_term(1.0 / out_left),
+        out_fall=_per_term(1.0 / out_right),
         rise_j=rj,
-        rise_a=a[ri],
-        rise_left=out_left[ri],
-        rise_cross=cross_rf[ri, rj],
+        rise_a=_per_candidate(a[ri]),
+        rise_left=_per_candidate(out_left[ri]),
+        rise_cross=_per_candidate(cross_rf[ri, rj]),
         fall_j=fj,
-        fall_c=c[fi],
-        fall_right=out_right[fi],
-        fall_cross=cross_rf[fj, fi],
-        static=static,
+        fall_c=_per_candidate(c[fi]),
+        fall_right=_per_candidate(out_right[fi]),
+        fall_cross=_per_candidate(cross_rf[fj, fi]),
+        static=_per_candidate(static),
         terms_i=np.concatenate([si, ri, fi]),
         terms_j=np.concatenate([sj, rj, fj]),
-        neutral=a.min(axis=0),
+        neutral=_readonly(a.min(axis=0)[:, None, :]),
     )
+
+
+def _per_term(v: np.ndarray) -> np.ndarray:
+    """``(K, n_out, Ro)`` -> ``(K, n_out, 1, Ro)``: broadcasts against ``(n_out, N, R)``."""
+    return _readonly(np.ascontiguousarray(v[:, :, None, :]))
+
+
+def _per_candidate(v: np.ndarray) -> np.ndarray:
+    """``(P, n_out, Ro)`` -> ``(n_out, P, Ro)``, the layout of the candidate array."""
+    return _readonly(np.ascontiguousarray(v.swapaxes(0, 1)))
 
 
 def _cross_rise_fall(a, c, left, right) -> np.ndarray:
@@ -489,35 +499,35 @@ def _strengths(structure: FISStructure, d: _Derived, xt: np.ndarray) -> np.ndarr
 
 
 def _clip_levels(d: _Derived, s: np.ndarray) -> np.ndarray:
-    """Clip level per output term ``(K, n_out, R)``: max strength of the rules using it."""
+    """Clip level per output term ``(n_out, K, R)``: max strength of the rules using it."""
     return np.max(s[:, None, None, :] * d.onehot, axis=0)
 
 
 def _candidates(d: _Derived, h: np.ndarray) -> np.ndarray:
-    """Sorted breakpoint candidates ``(N, n_out, R)``; first is min(a), last is max(c)."""
-    n_static, n_rise = d.static.shape[0], d.rise_j.shape[0]
-    n = n_static + n_rise + d.fall_j.shape[0]
-    cand = np.empty((n, *h.shape[1:]))
-    cand[:n_static] = d.static
+    """Sorted breakpoint candidates ``(n_out, N, R)``; first is min(a), last is max(c)."""
+    n_static, n_rise = d.static.shape[1], d.rise_j.shape[0]
+    n_out, _, rows = h.shape
+    cand = np.empty((n_out, n_static + n_rise + d.fall_j.shape[0], rows))
+    cand[:, :n_static] = d.static
     # Rising edge i vs the non-increasing part of term j: min(edge_i at level h_j, edge_i x fall_j)
-    blk = cand[n_static : n_static + n_rise]
-    np.multiply(np.take(h, d.rise_j, axis=0), d.rise_left, out=blk)
+    blk = cand[:, n_static : n_static + n_rise]
+    np.multiply(np.take(h, d.rise_j, axis=1), d.rise_left, out=blk)
     blk += d.rise_a
     np.minimum(blk, d.rise_cross, out=blk)
     # Falling edge i vs the non-decreasing part of term j (diagonals: the clip corners)
-    blk = cand[n_static + n_rise :]
-    np.multiply(np.take(h, d.fall_j, axis=0), d.fall_right, out=blk)
+    blk = cand[:, n_static + n_rise :]
+    np.multiply(np.take(h, d.fall_j, axis=1), d.fall_right, out=blk)
     np.subtract(d.fall_c, blk, out=blk)
     np.maximum(blk, d.fall_cross, out=blk)
     # Candidates of a term with clip level 0 are no kinks: park them on the leftmost foot so
     # that they cannot perturb the rounding (a symmetric term alone gives exactly its peak).
     idle = h <= 0.0
-    irrelevant = np.take(idle, d.terms_i, axis=0)
-    irrelevant |= np.take(idle, d.terms_j, axis=0)
+    irrelevant = np.take(idle, d.terms_i, axis=1)
+    irrelevant |= np.take(idle, d.terms_j, axis=1)
     cand = np.where(irrelevant, d.neutral, cand)
-    rows = np.ascontiguousarray(cand.reshape(n, -1).T)
-    rows.sort(axis=1)
-    return np.ascontiguousarray(rows.T).reshape(cand.shape)
+    by_row = np.ascontiguousarray(cand.swapaxes(1, 2))
+    by_row.sort(axis=-1)
+    return np.ascontiguousarray(by_row.swapaxes(1, 2))
 
 
 def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -528,16 +538,17 @@ def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
     acc = np.empty_like(y)
     tmp = np.empty_like(y)
     rise = np.empty_like(y)
-    for k in range(h.shape[0]):
+    for k in range(h.shape[1]):
+        hk = h[:, k : k + 1]
         np.subtract(y, d.out_a[k], out=rise)
         rise *= d.out_rise[k]
         np.subtract(d.out_c[k], y, out=tmp)
         tmp *= d.out_fall[k]
         np.minimum(rise, tmp, out=tmp)
         if k == 0:
-            np.clip(tmp, 0.0, h[k], out=acc)
+            np.clip(tmp, 0.0, hk, out=acc)
         else:
-            np.minimum(tmp, h[k], out=tmp)
+            np.minimum(tmp, hk, out=tmp)
             np.maximum(acc, tmp, out=acc)
     return acc
 
@@ -545,16 +556,15 @@ def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
 def _centroid(d: _Derived, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact centroid and 3 x 2 x area of the aggregated output, both ``(n_out, R)``."""
     cand = _candidates(d, h)
-    y = cand[1:-1]
+    y = cand[:, 1:-1]
     mu = _aggregate_at(d, h, y)
     # Hat-function form of the piecewise-linear integral: mu_i spans [y_{i-1}, y_{i+1}].
-    span = np.subtract(cand[2:], cand[:-2])
+    span = np.subtract(cand[:, 2:], cand[:, :-2])
     mu *= span
-    mid = np.add(cand[:-2], cand[2:], out=span)
+    mid = np.add(cand[:, :-2], cand[:, 2:], out=span)
     mid += y
-    area = mu.sum(axis=0)
-    n = mu.shape[0]
-    moment = np.einsum("ij,ij->j", mu.reshape(n, -1), mid.reshape(n, -1)).reshape(area.shape)
+    area = mu.sum(axis=1)
+    moment = np.einsum("onr,onr->or", mu, mid)
     safe = np.where(area > 0.0, area, 1.0)
     return moment / (3.0 * safe), area
 
@@ -602,7 +612,7 @@ def evaluate(
     s = _strengths(structure, d, xt)
     fired = s.max(axis=0) > 0.0
     h = _clip_levels(d, s)
-    if h.shape[-1] != rows:
+    if h.shape[-1] != rows:  # only the output MFs are batched
         h = np.broadcast_to(h, (*h.shape[:-1], rows))
         fired = np.broadcast_to(fired, (rows,))
     centroid, _ = _centroid(d, h)

@@ -136,3 +136,43 @@ def fis_pair(genome: np.ndarray, u: Universes) -> tuple[MamdaniFIS, MamdaniFIS]:
     d = decode(genome, u)
     s1, s2 = structures(u)
     return MamdaniFIS(s1, d.target), MamdaniFIS(s2, d.obstacle)
+
+
+_L, _M, _H = 1 / 6, 1 / 2, 5 / 6  # consequent genes that decode to the low, mid, high term
+
+
+def expert_genome() -> np.ndarray:
+    """A hand-written genome a designer would start from (knowledge-based initialization).
+
+    FIS1: slow down inside about 2 m of the target, turn by about |alpha_t|. FIS2: inside
+    about 2 m of an obstacle ahead, push away hard; beside it, push sideways; behind, ignore.
+    It is a starting point for the GA, not a tuned controller.
+    """
+    fis1 = [0.0, 0.1, 0.5, 0.0, 0.25, 0.6, 0.5, 0.45, 0.25, 0.3]
+    rules1 = [(_L, _L), (_L, _M), (_L, _H), (_M, _L), (_M, _M), (_M, _H),
+              (_H, _L), (_M, _M), (_M, _H)]
+    fis2 = [0.1, 0.25, 0.5, 0.0, 0.5, 1.0, 0.25, 0.3, 0.5, 0.3]
+    rules2 = [(_H, _H), (_H, _M), (_L, _L), (_M, _M), (_M, _M), (_L, _L),
+              (_L, _L), (_L, _L), (_L, _L)]
+    genes = fis1 + [g for s, a in rules1 for g in (s, a, 1.0)]
+    genes += fis2 + [g for s, a in rules2 for g in (s, a, 1.0)]
+    return np.array(genes)
+
+
+def initial_population(size: int, seed: int, seeded: bool = True,
+                       perturbed_share: float = 0.25, sigma: float = 0.1) -> np.ndarray:
+    """The GA's first generation.
+
+    With ``seeded``: the expert genome, ``perturbed_share`` of the population as Gaussian
+    perturbations of it (clipped to [0, 1]), and uniform random genomes for the rest.
+    Otherwise all uniform random. Seeded, so the same seed gives the same population.
+    """
+    rng = np.random.default_rng([seed, 7919])
+    pop = rng.random((size, N_GENES))
+    if seeded:
+        expert = expert_genome()
+        n_pert = int(round(perturbed_share * size))
+        pop[0] = expert
+        noise = rng.normal(0.0, sigma, size=(n_pert, N_GENES))
+        pop[1:1 + n_pert] = np.clip(expert + noise, 0.0, 1.0)
+    return pop

@@ -18,7 +18,7 @@ from testbed.evaluate import scenarios_dir
 from testbed.executors import EXECUTOR_NAMES, make_executor
 from testbed.fitness import TrainingObjective, scenario_paths
 from testbed.ga import GAConfig, GAResult, GenerationRecord, run_ga
-from testbed.genome import N_GENES
+from testbed.genome import N_GENES, initial_population
 from testbed.gfs import controller_dict
 from testbed.physics import BACKENDS
 from testbed.scenario import load_scenario
@@ -118,15 +118,18 @@ def train(args: argparse.Namespace) -> Path:
         config = GAConfig(population=args.population, generations=args.generations or 100,
                           stall_generations=args.stall or 20, seed=args.seed)
         run_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(settings_path, {"settings": _run_settings(args, scenarios),
+        atomic_write_json(settings_path, {"settings": {**_run_settings(args, scenarios),
+                                                       "init": args.init},
                                           "ga": config.__dict__})
     objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics)
     t0 = time.perf_counter()
     progress = Progress(config.generations)
     with make_executor(args.executor, args.workers) as executor:
         try:
+            init = None if resume else initial_population(
+                config.population, config.seed, seeded=args.init == "expert")
             result = run_ga(config, N_GENES, objective, executor=executor, run_dir=run_dir,
-                            resume=resume, on_generation=progress)
+                            resume=resume, initial_population=init, on_generation=progress)
         finally:
             progress.close()
     wall = time.perf_counter() - t0
@@ -136,6 +139,7 @@ def train(args: argparse.Namespace) -> Path:
             "scenario_files": [str(p) for p in scenarios],
             "physics": args.physics,
             "seed": config.seed,
+            "init": getattr(args, "init", "expert"),
             "ga": config.__dict__,
             "generations_run": result.generations_run,
             "stopped_because": result.stopped_because,
@@ -175,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stall", type=int, default=None,
                    help="stop after this many generations without improvement (default 20)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--init", choices=("expert", "random"), default="expert",
+                   help="first generation: the expert genome, perturbations of it and random "
+                        "genomes (default), or all random")
     p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR")
     p.add_argument("--out", type=Path, default=Path("runs/default"), metavar="RUN_DIR")

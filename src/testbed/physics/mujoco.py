@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import mujoco
@@ -10,6 +11,9 @@ import numpy as np
 from testbed.physics.base import TeamState
 from testbed.rotations import quat_to_matrix
 from testbed.world import World
+
+
+STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for benchmarks
 
 
 class MujocoBackend:
@@ -67,7 +71,9 @@ class MujocoBackend:
             mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
             mujoco.mj_forward(m, d)
             if self.settle_steps:
+                t0 = time.perf_counter()
                 mujoco.mj_step(m, d, self.settle_steps)
+                STEP_TIMER["seconds"] += time.perf_counter() - t0
             d.time = 0.0
             self._failed[b] = bool(d.warning.number.any())
         self._energy[:] = 0.0
@@ -90,7 +96,10 @@ class MujocoBackend:
                     work += float(p[p > 0].sum()) * sub_dt
                 self._energy[b] += work
             else:
+                t0 = time.perf_counter()
                 mujoco.mj_step(m, d, self.substeps)
+                STEP_TIMER["seconds"] += time.perf_counter() - t0
+                STEP_TIMER["calls"] += 1
                 p = d.actuator_force * d.actuator_velocity
                 self._energy[b] += float(p[p > 0].sum()) * dt
             if d.warning.number.any():
