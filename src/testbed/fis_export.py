@@ -147,8 +147,11 @@ def simulate_rows(sim, structure: FISStructure, x: np.ndarray) -> np.ndarray:
     for m, row in enumerate(x):
         for name, value in zip(in_names, row, strict=True):
             sim.input[name] = float(value)
+        # skfuzzy 0.5.0 (lenient) drops outputs whose aggregated membership is empty, and its
+        # cache shortcut for a repeated input only overwrites the outputs it has: without
+        # this reset a repeated no-fire input would return the previous row's outputs.
+        sim.output = {}
         sim.compute()
-        # skfuzzy (lenient) silently drops outputs whose aggregated membership is empty.
         out[m] = [sim.output.get(name, np.nan) for name in out_names]
     return out
 

@@ -12,7 +12,6 @@ from testbed.physics.base import TeamState
 from testbed.rotations import quat_to_matrix
 from testbed.world import World
 
-
 STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for benchmarks
 
 

@@ -1,0 +1,81 @@
+"""CLI: ``python -m testbed.render``: a headless MuJoCo video of an episode (mp4)."""
+
+from __future__ import annotations
+
+import argparse
+import ctypes.util
+import os
+import sys
+from pathlib import Path
+
+from testbed.errors import TestbedError
+
+_GL_LIBS = {  # MUJOCO_GL value -> (shared library to look for, Debian packages)
+    "egl": ("EGL", "libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri"),
+    "osmesa": ("OSMesa", "libosmesa6"),
+}
+
+
+class RenderError(TestbedError):
+    """Headless rendering is not possible here, or its inputs are wrong."""
+
+
+def configure_gl() -> str:
+    """Choose a headless OpenGL backend before MuJoCo is imported, and return it.
+
+    ``MUJOCO_GL`` wins when set. With no display, the first of egl, osmesa whose library is
+    installed is chosen; without either, a RenderError names the Debian packages to install.
+    """
+    chosen = os.environ.get("MUJOCO_GL")
+    if chosen:
+        return chosen
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return "glfw"
+    for backend, (lib, _) in _GL_LIBS.items():
+        if ctypes.util.find_library(lib):
+            os.environ["MUJOCO_GL"] = backend
+            if backend == "osmesa":
+                os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+            return backend
+    hint = " or ".join(f"'apt-get install {pkgs}' ({b})" for b, (_, pkgs) in _GL_LIBS.items())
+    raise RenderError(f"no display and no headless OpenGL library found: {hint}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(prog="python -m testbed.render", description=__doc__)
+    p.add_argument("--scenario", type=Path, required=True, help="scenario TOML file")
+    p.add_argument("--controller", default=None,
+                   help="controller JSON file or 'apf' (default: the trained one in models/)")
+    p.add_argument("--history", type=Path, default=None,
+                   help="replay this history.npz from `evaluate` instead of simulating")
+    p.add_argument("--physics", choices=("mujoco", "kinematic"), default="mujoco")
+    p.add_argument("--camera", choices=("chase", "top"), default="chase")
+    p.add_argument("--fps", type=int, default=20)
+    p.add_argument("--speed", type=float, default=4.0,
+                   help="simulated seconds per video second (default 4)")
+    p.add_argument("--max-seconds", type=float, default=None,
+                   help="render at most this much simulated time")
+    p.add_argument("--width", type=int, default=960)
+    p.add_argument("--height", type=int, default=544)
+    p.add_argument("--out", type=Path, required=True, help="output .mp4")
+    args = p.parse_args(argv)
+
+    from testbed.cli import run_cli
+
+    def body() -> int:
+        configure_gl()
+        from testbed.video import render_video
+
+        frames = render_video(args.scenario, args.out, controller=args.controller,
+                              history=args.history, physics=args.physics, camera=args.camera,
+                              fps=args.fps, speed=args.speed, max_seconds=args.max_seconds,
+                              width=args.width, height=args.height)
+        print(f"wrote {args.out} ({frames} frames)")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""CLI: ``python -m testbed.report``: the paper's five scenarios in MuJoCo, figures, summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from testbed.cli import run_cli
+from testbed.controller import APFController
+from testbed.controllers import load_controller
+from testbed.episode import run_episode
+from testbed.evaluate import _json_safe, default_scenarios
+from testbed.figures import episode_figures, terrain_figure
+from testbed.metrics import episode_metrics
+from testbed.scenario import load_scenario
+from testbed.train import package_versions
+from testbed.world import build_world
+
+# Choi & Kim (AAS 21-238), Section 4: total path length [m] and straight-line sum [m]
+PAPER = {
+    "train-1": (419.03, 396.02),
+    "train-2": (369.23, 356.10),
+    "test-1": (351.84, 286.37),
+    "test-2": (419.09, 405.01),
+    "test-3": (328.59, 322.50),
+}
+
+
+def _row(label: str, m: dict[str, Any]) -> str:
+    energy = "-" if m["energy_j"] is None else f"{m['energy_j'] / 1000:.1f}"
+    return (f"| {m['scenario']} | {label} | {'yes' if m['success'] else 'no'} ({m['reason']}) | "
+            f"{'yes' if m['collided'] else 'no'} | {m['path_length_total_m']:.2f} | "
+            f"{m['path_ratio']:.3f} | {m['min_obstacle_distance_m']:.2f} | "
+            f"{m['max_abs_roll_deg']:.2f} | {m['max_abs_pitch_deg']:.2f} | {energy} | "
+            f"{max(m['final_error_m']):.3f} | {m['time_s']:.1f} |")
+
+
+def _paper_row(name: str) -> str:
+    path, straight = PAPER[name]
+    return (f"| {name} | paper (Choi & Kim) | yes | no | {path:.2f} | {path / straight:.3f} | "
+            "> 1 | < 3 | < 3 | - | < 0.2 | - |")
+
+
+def write_report(controller_arg: str | None, out: Path,
+                 scenario_paths: list[Path] | None = None) -> Path:
+    """Run the trained controller and the APF baseline on every scenario; write everything.
+
+    Returns:
+        The path of summary.md.
+    """
+    controller, source = load_controller(controller_arg)
+    paths = scenario_paths or default_scenarios()
+    out.mkdir(parents=True, exist_ok=True)
+    rows, all_metrics, seen_terrain = [], {}, {}
+    for path in paths:
+        world = build_world(load_scenario(path))
+        name = world.scenario.name
+        key = repr(world.scenario.terrain)
+        if key not in seen_terrain:
+            seen_terrain[key] = terrain_figure(world, out / f"terrain_{name}.png")
+        for label, ctrl in (("trained", controller), ("apf", APFController())):
+            result = run_episode(world, ctrl, "mujoco", exact_energy=True)
+            m = episode_metrics(result, world)
+            episode_figures(result, world, out / name / label)
+            all_metrics[f"{name}/{label}"] = m
+            rows.append(_row(label if label == "apf" else "trained GFS", m))
+        if name in PAPER:
+            rows.append(_paper_row(name))
+    (out / "metrics.json").write_text(json.dumps(_json_safe(all_metrics), indent=2) + "\n")
+    versions = package_versions()
+    header = ("| scenario | controller | success | collision | path [m] | path / straight | "
+              "min d_o [m] | max abs roll [deg] | max abs pitch [deg] | energy [kJ] | "
+              "max final error [m] | time [s] |")
+    lines = [
+        "# testbed report: the paper's scenarios in MuJoCo",
+        "",
+        f"* controller: `{source}`",
+    ]
+    if Path(source).suffix == ".json" and Path(source).is_file():
+        try:
+            doc = json.loads(Path(source).read_text())
+            tr = doc.get("training", {})
+            lines.append(f"* trained on {', '.join(tr.get('scenarios', []))} with "
+                         f"{tr.get('physics', '?')} physics, seed {tr.get('seed', '?')}, "
+                         f"{tr.get('generations_run', '?')} generations")
+        except (OSError, ValueError):
+            pass
+    lines += [
+        "* episodes: MuJoCo, seedless (deterministic); the APF baseline is hand-tuned",
+        "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
+        "* paper rows: the paper reports success without collision, roll and pitch within "
+        "3 deg and every robot in tolerance for all five; its path lengths are Section 4's",
+        "",
+        header,
+        "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",
+        *rows,
+        "",
+        "Figures: `terrain_*.png` (elevation in 3-D and the traversability map), and per "
+        "scenario and controller `trajectory.png`, `positions.png`, `obstacle_distance.png`, "
+        "`attitude.png`.",
+    ]
+    summary = out / "summary.md"
+    summary.write_text("\n".join(lines) + "\n")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(prog="python -m testbed.report", description=__doc__)
+    p.add_argument("--controller", default=None,
+                   help="controller JSON file or 'apf' (default: the trained one in models/)")
+    p.add_argument("--scenario", type=Path, action="append",
+                   help="scenario files (default: the paper's five)")
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+
+    def body() -> int:
+        summary = write_report(args.controller, args.out, args.scenario)
+        print(summary.read_text())
+        print(f"wrote {summary}")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""Headless MuJoCo rendering of an episode: traversability-coloured terrain, targets, trails."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from testbed.controllers import load_controller
+from testbed.episode import run_episode
+from testbed.errors import TestbedError
+from testbed.plots import ROBOT_COLOURS
+from testbed.scenario import load_scenario
+from testbed.world import World, build_world
+
+_TRAVERSABLE_RGB = (196, 160, 122)  # sand [0-255]
+_OBSTACLE_RGB = (70, 45, 40)  # dark rock [0-255]
+_TRAIL_EVERY_S = 0.5  # spacing of trail points [s]
+_TRAIL_WIDTH_M = {"chase": 0.12, "top": 0.4}  # trail line width per camera [m]
+_TARGET_MARK_M = 0.6  # radius of the drawn target markers (the tolerance is smaller) [m]
+_TRAIL_LIFT_M = 0.15  # trail height above the robots' contact points [m]
+
+
+class HistoryError(TestbedError):
+    """A stored history cannot be replayed on this scenario."""
+
+
+def _rgb(name: str) -> tuple[float, float, float, float]:
+    from matplotlib.colors import to_rgba
+
+    return to_rgba(name)
+
+
+def render_model(world: World) -> mujoco.MjModel:
+    """The world's model with the terrain textured by traversability (one texel per cell)."""
+    spec = world._make_spec()
+    trav = world.tmap.traversable
+    ny, nx = trav.shape
+    img = np.where(trav[..., None], np.array(_TRAVERSABLE_RGB, np.uint8),
+                   np.array(_OBSTACLE_RGB, np.uint8)).astype(np.uint8)
+    # slope shading so that relief shows, darker where steeper
+    slope = np.nan_to_num(world.tmap.slope_deg, nan=90.0)
+    shade = 1.0 - 0.35 * np.clip(slope / (2 * world.tmap.max_slope_deg), 0, 1)
+    img = (img * shade[..., None]).astype(np.uint8)
+    tex = spec.add_texture(name="traversability", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                           width=nx, height=ny, nchannel=3)
+    tex.data = np.ascontiguousarray(img[::-1]).tobytes()  # texture rows run from the top (+y)
+    mat = spec.material("terrain_mat")
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "traversability"
+    mat.texrepeat = [1.0, 1.0]
+    mat.texuniform = False
+    for i in range(world.n_robots):  # bigger target markers, so that they show from above
+        site = spec.site(f"target{i}")
+        site.size = [max(_TARGET_MARK_M, site.size[0]), 0.05, 0]
+    return spec.compile()
+
+
+def load_history(path: Path, world: World) -> dict[str, np.ndarray]:
+    """A history.npz from `evaluate`, checked against the world."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            hist = {k: data[k] for k in ("t", "robot_pos", "box_pos", "box_quat")}
+    except FileNotFoundError:
+        raise HistoryError(f"{path}: history file not found") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise HistoryError(f"{path}: not a history.npz from testbed.evaluate ({exc})") from None
+    if hist["robot_pos"].ndim != 3 or hist["robot_pos"].shape[1] != world.n_robots:
+        raise HistoryError(f"{path}: history has {hist['robot_pos'].shape[1:2]} robots, the "
+                           f"scenario {world.n_robots}")
+    return hist
+
+
+def simulate_history(world: World, controller: str | None, physics: str) -> dict[str, np.ndarray]:
+    """Run the episode and keep what rendering needs."""
+    ctrl, _ = load_controller(controller)
+    r = run_episode(world, ctrl, physics)
+    return {"t": r.t, "robot_pos": r.robot_pos, "box_pos": r.box_pos, "box_quat": r.box_quat}
+
+
+def _add_trail(scene: mujoco.MjvScene, pts: np.ndarray, rgba: np.ndarray, width: float) -> None:
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                            np.eye(3).ravel(), rgba.astype(np.float32))
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width / 2, a, b)
+        scene.ngeom += 1
+
+
+def frames(world: World, hist: dict[str, np.ndarray], camera: str, fps: int, speed: float,
+           max_seconds: float | None, width: int, height: int) -> Iterator[np.ndarray]:
+    """Rendered RGB frames (height, width, 3) of a history, one every speed / fps seconds."""
+    model = render_model(world)
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    data = mujoco.MjData(model)
+    qadr = int(model.joint("box_joint").qposadr[0])
+    t = hist["t"]
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.1
+    stride = max(1, int(round(speed / fps / dt)))
+    end = t.size if max_seconds is None else min(t.size, int(max_seconds / dt) + 1)
+    trail_stride = max(1, int(round(_TRAIL_EVERY_S / dt)))
+    colours = [np.array(_rgb(ROBOT_COLOURS[i % len(ROBOT_COLOURS)]))
+               for i in range(world.n_robots)]
+    with mujoco.Renderer(model, height, width) as renderer:
+        for k in range(0, max(end, 1), stride):
+            data.qpos[qadr:qadr + 3] = hist["box_pos"][k]
+            data.qpos[qadr + 3:qadr + 7] = hist["box_quat"][k]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=camera)
+            past = hist["robot_pos"][:k + 1:trail_stride].copy()
+            past = np.concatenate([past, hist["robot_pos"][k:k + 1]], axis=0)
+            past[..., 2] += _TRAIL_LIFT_M
+            for i in range(world.n_robots):
+                _add_trail(renderer.scene, past[:, i], colours[i], _TRAIL_WIDTH_M[camera])
+            yield renderer.render().copy()
+
+
+def render_video(scenario: Path, out: Path, controller: str | None = None,
+                 history: Path | None = None, physics: str = "mujoco", camera: str = "chase",
+                 fps: int = 20, speed: float = 4.0, max_seconds: float | None = None,
+                 width: int = 960, height: int = 544) -> int:
+    """Render an episode of a scenario to an mp4 (h264 via imageio-ffmpeg).
+
+    Returns:
+        The number of frames written.
+    """
+    import imageio.v2 as imageio
+    from tqdm import tqdm
+
+    if fps <= 0 or speed <= 0 or width < 16 or height < 16:
+        raise TestbedError("--fps and --speed must be positive and the size at least 16 px")
+    world = build_world(load_scenario(scenario))
+    hist = load_history(history, world) if history else simulate_history(world, controller,
+                                                                         physics)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    dt = float(hist["t"][1] - hist["t"][0]) if hist["t"].size > 1 else 0.1
+    end = hist["t"].size if max_seconds is None else min(hist["t"].size,
+                                                         int(max_seconds / dt) + 1)
+    n_total = len(range(0, max(end, 1), max(1, int(round(speed / fps / dt)))))
+    count = 0
+    with imageio.get_writer(out, fps=fps, codec="libx264", quality=7,
+                            macro_block_size=8) as writer:
+        for frame in tqdm(frames(world, hist, camera, fps, speed, max_seconds, width, height),
+                          total=n_total, unit="frame", desc="rendering", file=sys.stderr):
+            writer.append_data(frame)
+            count += 1
+    return count
