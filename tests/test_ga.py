@@ -85,7 +85,7 @@ class ChunkRecordingExecutor:
         self.close()
 
 
-SMALL = GAConfig(population=16, generations=12, stall_generations=50, seed=3)
+SMALL = GAConfig(population=16, generations=12, stall_generations=50, seed=3, chunk_size=6)
 
 
 def _fitnesses(result: GAResult) -> list[float]:
@@ -110,7 +110,7 @@ def test_improves_markedly_and_stays_in_bounds() -> None:
 
 
 def test_elitism_keeps_best_and_skips_re_evaluation() -> None:
-    config = GAConfig(population=20, generations=15, stall_generations=50, seed=1)
+    config = GAConfig(population=20, generations=15, stall_generations=50, seed=1, chunk_size=64)
     assert config.n_elite == 4
     calls: list[int] = []
     sphere = Sphere()
@@ -181,7 +181,7 @@ def test_same_seed_same_result_regardless_of_chunking_and_global_random() -> Non
     assert first.best_evaluation == second.best_evaluation
     assert _fitnesses(first) == _fitnesses(second)
     assert executor.chunk_sizes[0] == [6, 5, 5]
-    assert executor.chunk_sizes[1] == [4, 4, 4]  # 16 - ceil(3.2) elites = 12 new
+    assert executor.chunk_sizes[1] == [6, 6]  # 16 - ceil(3.2) elites = 12 new, chunks of <= 6
 
 
 def test_different_seeds_differ() -> None:
@@ -214,7 +214,7 @@ def test_kill_and_resume_matches_uninterrupted_run(tmp_path: Path, where: str) -
 
     def dying_evaluate(chunk: np.ndarray) -> list[Evaluation]:
         calls["evaluate"] += 1
-        if where == "evaluate" and calls["evaluate"] == 6:  # while breeding generation 5
+        if where == "evaluate" and calls["evaluate"] == 12:  # gen 0: 3 chunks, then 2 each: gen 5
             raise Kill
         return sphere(chunk)
 

@@ -247,6 +247,10 @@ class FISParams:
             raise ValueError("input_mfs must satisfy a <= b <= c")
         if np.any(out_mfs[..., 0] >= out_mfs[..., 1]) or np.any(out_mfs[..., 1] >= out_mfs[..., 2]):
             raise ValueError("output_mfs must satisfy a < b < c strictly")
+        with np.errstate(over="ignore"):
+            slopes = 1.0 / np.diff(out_mfs, axis=-1)
+        if not np.all(np.isfinite(slopes)):
+            raise ValueError("output_mfs sides are too narrow (1 / width overflows)")
         if cons.shape[1] != weights.shape[1] or cons.shape[2] != out_mfs.shape[1]:
             raise ValueError(
                 f"consequents shape {cons.shape} must be (R, n_rules={weights.shape[1]}, "
@@ -460,15 +464,16 @@ def triangle(x, abc) -> np.ndarray:
     a, b, c = abc[..., 0], abc[..., 1], abc[..., 2]
     left, right = b - a, c - b
     ld, rd = left == 0.0, right == 0.0
-    return _tri(np.asarray(x, dtype=np.float64), a, c,
-                np.where(ld, 1.0, left), np.where(rd, 1.0, right), ld, rd)  # fmt: skip
+    left, right = np.where(ld, 1.0, left), np.where(rd, 1.0, right)
+    return _tri(np.asarray(x, dtype=np.float64), a, c, left, right, ld, rd)
 
 
 def _tri(x, a, c, left, right, left_deg, right_deg) -> np.ndarray:
-    rise = (x - a) / left
+    with np.errstate(over="ignore"):  # a side of width ~1e-308 gives +-inf: still correct
+        rise = (x - a) / left
+        fall = (c - x) / right
     if left_deg is not None:
         rise = np.where(left_deg, (x >= a).astype(np.float64), rise)
-    fall = (c - x) / right
     if right_deg is not None:
         fall = np.where(right_deg, (x <= c).astype(np.float64), fall)
     np.minimum(rise, fall, out=rise)
@@ -488,9 +493,9 @@ def _prepare_x(structure: FISStructure, x) -> np.ndarray:
 
 def _strengths(structure: FISStructure, d: _Derived, xt: np.ndarray) -> np.ndarray:
     """Rule strengths ``(n_rules, R)``: min of antecedent memberships times the weight."""
-    mu = _tri(xt[:, None, :], d.in_a, d.in_c, d.in_left, d.in_right,
-              d.in_left_deg, d.in_right_deg)  # fmt: skip
-    flat = mu.reshape(-1, mu.shape[-1])
+    sides = (d.in_left, d.in_right, d.in_left_deg, d.in_right_deg)
+    mu = _tri(xt[:, None, :], d.in_a, d.in_c, *sides)
+    flat = mu.reshape(mu.shape[0] * mu.shape[1], mu.shape[-1])
     idx = structure._flat_index
     s = np.take(flat, idx[0], axis=0)
     for i in range(1, idx.shape[0]):
@@ -553,8 +558,8 @@ def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
     return acc
 
 
-def _centroid(d: _Derived, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact centroid and 3 x 2 x area of the aggregated output, both ``(n_out, R)``."""
+def _centroid(d: _Derived, h: np.ndarray) -> np.ndarray:
+    """Exact centroid ``(n_out, R)`` of the aggregated output (garbage where all h == 0)."""
     cand = _candidates(d, h)
     y = cand[:, 1:-1]
     mu = _aggregate_at(d, h, y)
@@ -563,10 +568,9 @@ def _centroid(d: _Derived, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mu *= span
     mid = np.add(cand[:, :-2], cand[:, 2:], out=span)
     mid += y
-    area = mu.sum(axis=1)
-    moment = np.einsum("onr,onr->or", mu, mid)
-    safe = np.where(area > 0.0, area, 1.0)
-    return moment / (3.0 * safe), area
+    twice_area = mu.sum(axis=1)
+    six_moment = np.einsum("onr,onr->or", mu, mid)
+    return six_moment / (3.0 * np.where(twice_area > 0.0, twice_area, 1.0))
 
 
 def _default_row(structure: FISStructure, default) -> np.ndarray:
@@ -596,7 +600,8 @@ def evaluate(
 
     Returns:
         ``(y, fired)``: ``y`` is ``(R, n_outputs)``; ``fired`` is ``(R,)`` bool, False where no
-        rule has a nonzero strength (there ``y`` is ``default``). Never raises for that case.
+        rule has a nonzero strength (there ``y`` is ``default``). Never raises for that case;
+        a row with a NaN input is reported the same way.
 
     Raises:
         ValueError: On shape mismatches between structure, params, x and default.
@@ -614,8 +619,8 @@ def evaluate(
     h = _clip_levels(d, s)
     if h.shape[-1] != rows:  # only the output MFs are batched
         h = np.broadcast_to(h, (*h.shape[:-1], rows))
-        fired = np.broadcast_to(fired, (rows,))
-    centroid, _ = _centroid(d, h)
+        fired = np.broadcast_to(fired, (rows,)).copy()
+    centroid = _centroid(d, h)
     y = np.where(fired, centroid, default_row[:, None])
     return np.ascontiguousarray(y.T), fired
 
@@ -627,6 +632,29 @@ def _sampled_centroid(u: np.ndarray, mu: np.ndarray) -> float:
     area = np.sum((f0 + f1) * du) / 2.0
     moment = np.sum(du * (f0 * (2.0 * y0 + y1) + f1 * (y0 + 2.0 * y1))) / 6.0
     return float(moment / area)
+
+
+def _sampled_strengths(structure: FISStructure, p: FISParams, xr: np.ndarray) -> list[float]:
+    """Rule strengths of one row with ``skfuzzy.trimf`` memberships (``p`` has R == 1)."""
+    import skfuzzy
+
+    strengths = []
+    for rule, ant in enumerate(structure.antecedents):
+        mus = [skfuzzy.trimf(xr[i : i + 1], p.input_mfs[0, i, t])[0] for i, t in enumerate(ant)]
+        strengths.append(min(mus) * float(p.weights[0, rule]))
+    return strengths
+
+
+def _sampled_aggregate(p: FISParams, o: int, strengths: list[float], u: np.ndarray) -> np.ndarray:
+    """Aggregated membership of output ``o`` sampled on ``u``: max of the clipped terms."""
+    import skfuzzy
+
+    mu = np.zeros_like(u)
+    for k in range(p.output_mfs.shape[2]):
+        uses_k = p.consequents[0, :, o] == k
+        h = max((s for s, use in zip(strengths, uses_k, strict=True) if use), default=0.0)
+        mu = np.maximum(mu, np.minimum(h, skfuzzy.trimf(u, p.output_mfs[0, o, k])))
+    return mu
 
 
 def evaluate_sampled(
@@ -651,8 +679,6 @@ def evaluate_sampled(
     Returns:
         ``(y, fired)`` as for :func:`evaluate`.
     """
-    import skfuzzy
-
     _check_compatible(structure, params)
     default_row = _default_row(structure, default)
     xc = _prepare_x(structure, x).T
@@ -665,20 +691,10 @@ def evaluate_sampled(
     fired = np.zeros(rows, dtype=bool)
     for r in range(rows):
         p = params.row(r if params.batch > 1 else 0)
-        xr = xc[r if xc.shape[0] > 1 else 0]
-        strengths = []
-        for rule, ant in enumerate(structure.antecedents):
-            mus = [skfuzzy.trimf(np.array([xr[i]]), p.input_mfs[0, i, t])[0]
-                   for i, t in enumerate(ant)]  # fmt: skip
-            strengths.append(min(mus) * p.weights[0, rule])
+        strengths = _sampled_strengths(structure, p, xc[r if xc.shape[0] > 1 else 0])
         fired[r] = max(strengths) > 0.0
         for o, u in enumerate(universes):
-            mu = np.zeros_like(u)
-            for k in range(structure.n_terms_out):
-                levels = [s for s, c in zip(strengths, p.consequents[0, :, o], strict=True)
-                          if c == k]  # fmt: skip
-                h = max(levels, default=0.0)
-                mu = np.maximum(mu, np.minimum(h, skfuzzy.trimf(u, p.output_mfs[0, o, k])))
+            mu = _sampled_aggregate(p, o, strengths, u)
             y[r, o] = _sampled_centroid(u, mu) if fired[r] else default_row[o]
     return y, fired
 

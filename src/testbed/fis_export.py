@@ -17,6 +17,7 @@ __all__ = [
     "fis_from_dict",
     "fis_to_dict",
     "parse_matlab_fis",
+    "simulate_rows",
     "skfuzzy_evaluate",
     "to_matlab_fis",
     "to_skfuzzy",
@@ -53,7 +54,7 @@ def _input_breakpoints(mfs: np.ndarray) -> np.ndarray:
     return np.concatenate([mfs.ravel(), *extra])
 
 
-def output_span(output_mfs: np.ndarray) -> tuple[float, float]:
+def _output_span(output_mfs: np.ndarray) -> tuple[float, float]:
     """Span ``(min a, max c)`` of one output's full triangles ``(n_terms, 3)``."""
     return float(output_mfs[:, 0].min()), float(output_mfs[:, 2].max())
 
@@ -80,23 +81,21 @@ def to_skfuzzy(fis: MamdaniFIS, n_points: int = 2001):
     antecedents = []
     for i, var in enumerate(st.inputs):
         mfs = p.input_mfs[0, i]
-        ant = control.Antecedent(_universe(var.lo, var.hi, n_points, _input_breakpoints(mfs)),
-                                 var.name)  # fmt: skip
+        universe = _universe(var.lo, var.hi, n_points, _input_breakpoints(mfs))
+        ant = control.Antecedent(universe, var.name)
         for t, term in enumerate(var.terms):
             ant[term] = skfuzzy.trimf(ant.universe, mfs[t])
         antecedents.append(ant)
     consequents = []
     for o, var in enumerate(st.outputs):
         mfs = p.output_mfs[0, o]
-        lo, hi = output_span(mfs)
-        con = control.Consequent(_universe(lo, hi, n_points, mfs.ravel()), var.name,
-                                 defuzzify_method="centroid")  # fmt: skip
+        lo, hi = _output_span(mfs)
+        universe = _universe(lo, hi, n_points, mfs.ravel())
+        con = control.Consequent(universe, var.name, defuzzify_method="centroid")
         for t, term in enumerate(var.terms):
             con[term] = skfuzzy.trimf(con.universe, mfs[t])
         consequents.append(con)
-    rules = [
-        _skfuzzy_rule(control, st, p, r, antecedents, consequents) for r in range(st.n_rules)
-    ]
+    rules = [_skfuzzy_rule(control, st, p, r, antecedents, consequents) for r in range(st.n_rules)]
     return control.ControlSystem(rules)
 
 
@@ -214,7 +213,7 @@ def to_matlab_fis(fis: MamdaniFIS, name: str) -> str:
     for o, var in enumerate(st.outputs):
         # MATLAB truncates output MFs at Range; we do not. Widening Range to cover the full
         # triangles makes MATLAB aggregate (and defuzzify) the same membership function.
-        lo, hi = output_span(p.output_mfs[0, o])
+        lo, hi = _output_span(p.output_mfs[0, o])
         lines += _variable_section(
             "Output", o + 1, var, min(var.lo, lo), max(var.hi, hi), p.output_mfs[0, o]
         )
@@ -310,8 +309,7 @@ def _parse_variable(section: str, lines: list[str]) -> tuple[Variable, np.ndarra
             raise FISFileError(f"[{section}]: MF{t} is {match.group('kind')!r}, only 'trimf'")
         terms.append(match.group("name"))
         mfs.append(_floats(section, f"MF{t}", match.group("params"), 3))
-    extra = sorted(k for k in values if k.startswith("MF") and k[2:].isdigit() and
-                   int(k[2:]) > n_mfs)  # fmt: skip
+    extra = sorted(k for k in values if re.fullmatch(r"MF\d+", k) and int(k[2:]) > n_mfs)
     if extra:
         raise FISFileError(f"[{section}]: NumMFs={n_mfs} but found {extra[0]}")
     try:
@@ -430,8 +428,15 @@ def fis_to_dict(fis: MamdaniFIS) -> dict[str, Any]:
     }
 
 
-_DICT_KEYS = ("inputs", "outputs", "antecedents", "input_mfs", "output_mfs", "consequents",
-              "weights")  # fmt: skip
+_DICT_KEYS = (
+    "inputs",
+    "outputs",
+    "antecedents",
+    "input_mfs",
+    "output_mfs",
+    "consequents",
+    "weights",
+)
 
 
 def _variable_from(key: str, i: int, d: Any) -> Variable:

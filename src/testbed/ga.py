@@ -81,6 +81,11 @@ class GAConfig:
         step_decrease: Step factor after a generation that did not (in (0, 1]).
         seed: Seed of Python's ``random`` stream (used by DEAP) and of the NumPy generator
             (initial population and mutation directions) (>= 0).
+        chunk_size: Largest number of genomes evaluated together in one call of ``evaluate``
+            (>= 1). The genomes to evaluate are split into ``ceil(n / chunk_size)`` contiguous,
+            nearly equal chunks whatever the executor, so that batched evaluations (episodes
+            stepped in lockstep, whose floating point can depend on the batch) see the same
+            chunks on every executor and the same seed gives the same result everywhere.
     """
 
     population: int = 64
@@ -96,6 +101,7 @@ class GAConfig:
     step_increase: float = 2.0
     step_decrease: float = 0.5
     seed: int = 0
+    chunk_size: int = 32
 
     def __post_init__(self) -> None:
         def need(ok: bool, message: str) -> None:
@@ -113,6 +119,7 @@ class GAConfig:
         need(self.stall_generations >= 1, "stall_generations must be >= 1")
         need(self.tournament_size >= 1, "tournament_size must be >= 1")
         need(self.seed >= 0, f"seed must be >= 0, got {self.seed}")
+        need(self.chunk_size >= 1, f"chunk_size must be >= 1, got {self.chunk_size}")
         need(
             0.0 <= self.elite_ratio < 1.0, f"elite_ratio must be in [0, 1), got {self.elite_ratio}"
         )
@@ -328,12 +335,13 @@ def _improves(new: float, best: float) -> bool:
     return new < best - IMPROVEMENT_RTOL * abs(best)
 
 
-def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor) -> list[Evaluation]:
-    """Evaluate rows of ``genomes`` in contiguous chunks (one per worker), order preserved."""
+def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor,
+              chunk_size: int) -> list[Evaluation]:
+    """Evaluate rows of ``genomes`` in contiguous chunks of at most chunk_size, in order."""
     n = len(genomes)
     if n == 0:
         return []
-    n_chunks = max(1, min(int(executor.n_workers), n))
+    n_chunks = max(1, math.ceil(n / chunk_size))
     chunks = [chunk.copy() for chunk in np.array_split(genomes, n_chunks)]
     results = executor.map_chunks(evaluate, chunks)
     if len(results) != len(chunks):
@@ -542,7 +550,7 @@ def run_ga(
 
     Each generation: the ``config.n_elite`` best individuals survive unchanged with their
     cached evaluations; the rest are bred (see :class:`GAConfig`) and only they are evaluated,
-    split into ``min(executor.n_workers, n_new)`` contiguous chunks passed to
+    split into ``ceil(n_new / config.chunk_size)`` contiguous chunks passed to
     ``executor.map_chunks(evaluate, chunks)``. After a generation that improved the best
     fitness the mutation step is multiplied by ``step_increase``, otherwise by
     ``step_decrease``, within ``[min_step, max_step]``. The run stops after
@@ -605,7 +613,7 @@ def run_ga(
         started = time.perf_counter()
         np_rng = np.random.default_rng(config.seed)
         genomes = _initial_genomes(config, n_genes, initial_population, np_rng)
-        evaluations = _evaluate(evaluate, genomes, executor)
+        evaluations = _evaluate(evaluate, genomes, executor, config.chunk_size)
         best = int(np.argmin([_rank_value(e) for e in evaluations]))
         state = _State(
             generation=0,
@@ -641,7 +649,7 @@ def run_ga(
         ranks = np.array([_rank_value(e) for e in state.evaluations])
         elites = np.argsort(ranks, kind="stable")[:n_elite]
         children = _breed_in_own_stream(state, config, config.population - n_elite)
-        child_evaluations = _evaluate(evaluate, children, executor)
+        child_evaluations = _evaluate(evaluate, children, executor, config.chunk_size)
         state.genomes = np.vstack([state.genomes[elites], children])
         state.evaluations = [state.evaluations[i] for i in elites] + child_evaluations
         state.generation += 1

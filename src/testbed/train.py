@@ -116,7 +116,8 @@ def train(args: argparse.Namespace) -> Path:
     else:
         scenarios = _scenario_list(args.scenarios)
         config = GAConfig(population=args.population, generations=args.generations or 100,
-                          stall_generations=args.stall or 20, seed=args.seed)
+                          stall_generations=args.stall or 20, seed=args.seed,
+                          chunk_size=args.chunk_size)
         run_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(settings_path, {"settings": {**_run_settings(args, scenarios),
                                                        "init": args.init},
@@ -179,6 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stall", type=int, default=None,
                    help="stop after this many generations without improvement (default 20)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chunk-size", type=int, default=32,
+                   help="genomes per lockstep batch (fixed, so results do not depend on the "
+                        "executor; default 32)")
     p.add_argument("--init", choices=("expert", "random"), default="expert",
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")

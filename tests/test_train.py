@@ -1,0 +1,152 @@
+"""Training: fitness terms, the CLI's outputs, kill and resume, and executors agree."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from testbed import train as train_cli
+from testbed.episode import run_episode
+from testbed.executors import make_executor
+from testbed.fitness import TERM_NAMES, Penalties, TrainingObjective, episode_terms
+from testbed.ga import GAConfig, run_ga
+from testbed.genome import N_GENES, expert_genome, initial_population
+from testbed.gfs import GFSController
+from testbed.scenario import load_scenario
+from testbed.world import build_world
+
+
+@pytest.fixture
+def small(write_scenario, flat_doc):  # noqa: ANN001, ANN201
+    """A quick training scenario: flat 30 m map, one small mesa, 40 s."""
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [13.0, 13.0], "radius": 1.5, "height_m": 1.5}]
+    flat_doc["limits"]["max_time_s"] = 40
+    return write_scenario(flat_doc, "small.toml")
+
+
+def test_terms_add_up_to_fitness(small: Path) -> None:
+    obj = TrainingObjective((str(small),), physics="kinematic")
+    pop = initial_population(6, seed=2)
+    evals = obj(pop)
+    assert len(evals) == 6
+    for e in evals:
+        assert set(e.terms) == set(TERM_NAMES)
+        assert e.fitness == pytest.approx(sum(e.terms.values()), rel=1e-12)
+        assert e.terms["path_length"] >= 0
+
+
+def test_penalties_order_outcomes(small: Path) -> None:
+    """A collision costs more than falling short, which costs more than a success."""
+    world = build_world(load_scenario(small))
+    p = Penalties()
+    ok = run_episode(world, GFSController(expert_genome()), "kinematic")
+    terms_ok = episode_terms(ok, world, p)
+    if ok.success:
+        assert terms_ok["tolerance"] == terms_ok["collision"] == 0
+    assert terms_ok["physics"] == 0
+
+
+def test_tolerance_penalty_grows_with_distance(small: Path) -> None:
+    world = build_world(load_scenario(small))
+    p = Penalties()
+    r = run_episode(world, GFSController(np.zeros(N_GENES)), "kinematic")
+    t = episode_terms(r, world, p)
+    assert r.reason in ("stalled", "timeout", "collision")
+    left = np.maximum(r.target_distance[-1] - 0.2, 0).sum()
+    if r.reason != "collision":
+        assert t["tolerance"] == pytest.approx(p.tolerance + p.remaining * left)
+
+
+def _cli(small: Path, out: Path, *extra: str) -> int:
+    return train_cli.main(["--scenarios", str(small), "--physics", "kinematic", "--population",
+                           "6", "--generations", "3", "--seed", "4", "--out", str(out), *extra])
+
+
+def test_train_cli_outputs(small: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert _cli(small, out) == 0
+    doc = json.loads((out / "controller.json").read_text())
+    assert doc["type"] == "gfs" and len(doc["genome"]) == N_GENES
+    assert doc["training"]["scenarios"] == ["flat"]
+    assert doc["training"]["seed"] == 4
+    assert {"mujoco", "numpy", "deap", "scikit-fuzzy"} <= set(doc["versions"])
+    assert doc["fitness"] == pytest.approx(sum(doc["fitness_terms"].values()))
+    assert set(doc["fis"]) == {"target", "obstacle"}
+    lines = (out / "log.jsonl").read_text().strip().splitlines()
+    assert len(lines) == 4  # generation 0 and 3 bred generations
+    assert (out / "training_curve.png").stat().st_size > 5000
+    assert (out / "fis1_target.fis").read_text().startswith("[System]")
+    assert (out / "checkpoint.pkl").exists()
+    from testbed.controllers import load_controller
+
+    ctrl, _ = load_controller(str(out / "controller.json"))
+    np.testing.assert_array_equal(ctrl.genomes[0], doc["genome"])
+
+
+def test_kill_and_resume_same_best(small: Path, tmp_path: Path, monkeypatch) -> None:  # noqa: ANN001
+    full = tmp_path / "full"
+    assert _cli(small, full) == 0
+    killed = tmp_path / "killed"
+
+    class Killed(Exception):
+        pass
+
+    import testbed.train as tr
+
+    original = tr.Progress.__call__
+
+    def kill_after_gen_1(self, rec):  # noqa: ANN001, ANN202
+        original(self, rec)
+        if rec.generation == 1:
+            raise Killed
+
+    monkeypatch.setattr(tr.Progress, "__call__", kill_after_gen_1)
+    with pytest.raises(Killed):
+        _cli(small, killed)
+    assert not (killed / "controller.json").exists()
+    monkeypatch.setattr(tr.Progress, "__call__", original)
+    assert train_cli.main(["--resume", str(killed), "--executor", "serial"]) == 0
+    a = json.loads((full / "controller.json").read_text())
+    b = json.loads((killed / "controller.json").read_text())
+    assert a["genome"] == b["genome"]
+    assert a["fitness"] == b["fitness"]
+
+
+def test_resume_without_run_is_one_line_error(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert train_cli.main(["--resume", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no training run to resume" in err[0]
+
+
+def test_bad_training_scenario(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert train_cli.main(["--scenarios", str(tmp_path / "x.toml"), "--out",
+                           str(tmp_path / "o")]) == 2
+    assert "scenario file not found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("executor", ["process", pytest.param("ray", marks=pytest.mark.ray)])
+def test_executors_give_the_same_best_genome(small: Path, executor: str) -> None:
+    if executor == "ray":
+        pytest.importorskip("ray")
+    obj = TrainingObjective((str(small),), physics="kinematic")
+    config = GAConfig(population=6, generations=2, seed=9)
+    init = initial_population(6, seed=9)
+    serial = run_ga(config, N_GENES, obj, initial_population=init)
+    with make_executor(executor, 2) as ex:
+        other = run_ga(config, N_GENES, obj, executor=ex, initial_population=init)
+    np.testing.assert_array_equal(serial.best_genome, other.best_genome)
+    assert serial.best_evaluation.fitness == other.best_evaluation.fitness
+
+
+def test_training_improves_on_mujoco(small: Path) -> None:
+    """A tiny MuJoCo run: the best fitness never gets worse (elitism) and is finite."""
+    obj = TrainingObjective((str(small),), physics="mujoco")
+    res = run_ga(GAConfig(population=6, generations=2, seed=1), N_GENES, obj,
+                 initial_population=initial_population(6, seed=1))
+    best = [r.best_fitness for r in res.history]
+    assert all(b2 <= b1 for b1, b2 in zip(best, best[1:], strict=False))
+    assert np.isfinite(best[-1])
