@@ -76,7 +76,8 @@ def _obs(d_t, a_t, d_o, a_o, heading=None) -> Observation:  # noqa: ANN001
                        target=pos, target_distance=d_t,
                        target_angle=np.asarray(a_t, dtype=float).reshape(shape),
                        obstacle=pos, obstacle_distance=np.asarray(d_o, dtype=float).reshape(shape),
-                       obstacle_angle=np.asarray(a_o, dtype=float).reshape(shape))
+                       obstacle_angle=np.asarray(a_o, dtype=float).reshape(shape),
+                       episode=np.arange(1))
 
 
 def test_speed_reaches_zero_at_the_target() -> None:
@@ -123,13 +124,18 @@ def test_batched_genomes_drive_their_own_episodes() -> None:
     pop = initial_population(3, seed=1)
     ctrl = GFSController(pop)
     obs = _obs(np.tile([12.0, 3.0], 3)[:6], np.zeros(6), np.full(6, 2.0), np.full(6, 0.5))
-    obs = Observation(**{k: (v.reshape(3, 2, *v.shape[2:]) if v.ndim >= 2 else v)
-                         for k, v in obs.__dict__.items()})
+    fields = {k: v.reshape(3, 2, *v.shape[2:]) for k, v in obs.__dict__.items()
+              if k != "episode"}
+    obs = Observation(**fields, episode=np.arange(3))
     cmd = ctrl(obs)
     for e in range(3):
         single = GFSController(pop[e])
-        sub = Observation(**{k: v[e:e + 1] for k, v in obs.__dict__.items()})
-        np.testing.assert_allclose(cmd[e], single(sub)[0], atol=1e-12)
+        sub = obs.subset(np.array([e]))
+        np.testing.assert_allclose(cmd[e], single(Observation(
+            **{**sub.__dict__, "episode": np.arange(1)}))[0], atol=1e-12)
+    # a subset of the episodes (the ones still running) gets the same commands
+    part = ctrl(obs.subset(np.array([0, 2])))
+    np.testing.assert_allclose(part, cmd[[0, 2]], atol=1e-12)
 
 
 def test_exports_agree_with_skfuzzy_and_matlab() -> None:

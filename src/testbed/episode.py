@@ -101,8 +101,9 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
                  on_step: Callable[[int, int], None] | None = None) -> list[EpisodeResult]:
     """Run one episode per world in lockstep with one controller call per control step.
 
-    The controller sees all B x N robots at once, but computes each robot's command from its
-    own observation row, so the teams stay decentralized.
+    The controller sees the robots of all running episodes at once (``obs.episode`` says
+    which), but computes each robot's command from its own observation row, so the teams
+    stay decentralized.
 
     Termination, checked at every control step in this order: physics failure, a robot off
     the map, a robot within the collision threshold of an obstacle, every robot within
@@ -177,7 +178,10 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             reasons[b], end_step[b], active[b] = "timeout", k, False
         if not active.any():
             break
-        cmd = controller(obs)
+        rows = np.flatnonzero(active)
+        cmd = np.zeros((b_n, n_r, 2))
+        # only the episodes still running are controlled (and pay for it)
+        cmd[rows] = controller(obs if rows.size == b_n else obs.subset(rows))
         cmd = np.nan_to_num(cmd, nan=0.0, posinf=0.0, neginf=0.0)
         cmd = np.where(active[:, None, None], cap_speed(cmd, vmax[:, None]), 0.0)
         hist_cmd[k] = cmd

@@ -31,6 +31,12 @@ def _sign(a: np.ndarray) -> np.ndarray:
     return np.where(a < 0, -1.0, 1.0)
 
 
+def _take(p: FISParams, rows: np.ndarray) -> FISParams:
+    """The parameter rows of some episodes."""
+    return FISParams(*(a[rows] for a in (p.input_mfs, p.output_mfs, p.consequents,
+                                         p.weights)))
+
+
 def _repeat_rows(p: FISParams, n: int) -> FISParams:
     """Each of the E parameter rows repeated n times (E*n rows: episode-major, then robot)."""
     if p.batch == 1:
@@ -64,20 +70,25 @@ class GFSController:
         """The FIS parameters of every genome."""
         return self._decoded  # type: ignore[attr-defined]
 
-    def _row_params(self, b: int, n: int) -> tuple[FISParams, FISParams]:
+    def _row_params(self, episodes: np.ndarray, n: int) -> tuple[FISParams, FISParams]:
+        """Per-robot parameters of the given episodes (cached for the last set of episodes)."""
+        e = self.genomes.shape[0]
+        if e == 1:
+            return self.decoded.target, self.decoded.obstacle
+        key = (episodes.tobytes(), n)
         cache: dict = self._rows  # type: ignore[attr-defined]
-        if (b, n) not in cache:
-            e = self.genomes.shape[0]
-            if e not in (1, b):
-                raise ValueError(f"{e} genomes cannot drive {b} episodes")
-            cache[(b, n)] = (_repeat_rows(self.decoded.target, n),
-                             _repeat_rows(self.decoded.obstacle, n))
-        return cache[(b, n)]
+        if key not in cache:
+            if episodes.size and episodes.max() >= e:
+                raise ValueError(f"{e} genomes cannot drive episode {int(episodes.max())}")
+            cache.clear()
+            cache[key] = (_repeat_rows(_take(self.decoded.target, episodes), n),
+                          _repeat_rows(_take(self.decoded.obstacle, episodes), n))
+        return cache[key]
 
     def fis_outputs(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """Raw FIS outputs (B*N, 2) each: (v_t, beta_t) and (v_o, beta_o)."""
-        b, n = obs.target_distance.shape
-        p1, p2 = self._row_params(b, n)
+        _, n = obs.target_distance.shape
+        p1, p2 = self._row_params(obs.episode, n)
         s1, s2 = self._structures  # type: ignore[attr-defined]
         x1 = np.stack([obs.target_distance.ravel(), np.abs(obs.target_angle).ravel()], axis=1)
         d_o = np.where(np.isfinite(obs.obstacle_distance), obs.obstacle_distance,

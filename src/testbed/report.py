@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from testbed.cli import run_cli
 from testbed.controller import APFController
@@ -44,8 +47,18 @@ def _paper_row(name: str) -> str:
             "> 1 | < 3 | < 3 | - | < 0.2 | - |")
 
 
+def _render(scenario: Path, history: Path, out: Path) -> None:
+    """Film a stored episode with `python -m testbed.render` (its own process picks the GL)."""
+    cmd = [sys.executable, "-m", "testbed.render", "--scenario", str(scenario), "--history",
+           str(history), "--camera", "chase", "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        lines = proc.stderr.strip().splitlines() or ["failed"]
+        print(f"warning: video {out.name}: {lines[-1]}", file=sys.stderr)
+
+
 def write_report(controller_arg: str | None, out: Path,
-                 scenario_paths: list[Path] | None = None) -> Path:
+                 scenario_paths: list[Path] | None = None, videos: bool = False) -> Path:
     """Run the trained controller and the APF baseline on every scenario; write everything.
 
     Returns:
@@ -64,7 +77,11 @@ def write_report(controller_arg: str | None, out: Path,
         for label, ctrl in (("trained", controller), ("apf", APFController())):
             result = run_episode(world, ctrl, "mujoco", exact_energy=True)
             m = episode_metrics(result, world)
-            episode_figures(result, world, out / name / label)
+            where = out / name / label
+            episode_figures(result, world, where)
+            np.savez_compressed(where / "history.npz", **result.to_npz_dict())
+            if videos and label == "trained":
+                _render(path, where / "history.npz", where / "video.mp4")
             all_metrics[f"{name}/{label}"] = m
             rows.append(_row(label if label == "apf" else "trained GFS", m))
         if name in PAPER:
@@ -100,7 +117,7 @@ def write_report(controller_arg: str | None, out: Path,
         "",
         "Figures: `terrain_*.png` (elevation in 3-D and the traversability map), and per "
         "scenario and controller `trajectory.png`, `positions.png`, `obstacle_distance.png`, "
-        "`attitude.png`.",
+        "`attitude.png`, `history.npz` (and `video.mp4` with `--videos`).",
     ]
     summary = out / "summary.md"
     summary.write_text("\n".join(lines) + "\n")
@@ -114,11 +131,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
     p.add_argument("--scenario", type=Path, action="append",
                    help="scenario files (default: the paper's five)")
+    p.add_argument("--videos", action="store_true",
+                   help="also film the trained controller's episodes (chase camera, mp4)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
 
     def body() -> int:
-        summary = write_report(args.controller, args.out, args.scenario)
+        summary = write_report(args.controller, args.out, args.scenario, args.videos)
         print(summary.read_text())
         print(f"wrote {summary}")
         return 0

@@ -35,6 +35,9 @@ class Observation:
         obstacle: (B, N, 2) nearest obstacle cell centre in [m] (NaN if the map has none).
         obstacle_distance: (B, N) d_o in [m] (inf if none).
         obstacle_angle: (B, N) signed alpha_o in [rad] (0 if none).
+        episode: (B,) index of each row's episode in the whole batch (rows may be a subset,
+            e.g. only the episodes still running); controllers with per-episode parameters
+            use it to pick theirs.
     """
 
     position: np.ndarray
@@ -46,6 +49,11 @@ class Observation:
     obstacle: np.ndarray
     obstacle_distance: np.ndarray
     obstacle_angle: np.ndarray
+    episode: np.ndarray
+
+    def subset(self, rows: np.ndarray) -> Observation:
+        """The observation of some episodes only (rows of the batch)."""
+        return Observation(**{k: v[rows] for k, v in self.__dict__.items()})
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -94,4 +102,5 @@ class Sensor:
             obstacle=obs_pos,
             obstacle_distance=obs_dist,
             obstacle_angle=relative_angle(heading, ovec),
+            episode=np.arange(pos.shape[0]),
         )

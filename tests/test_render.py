@@ -1,0 +1,87 @@
+"""Headless rendering: a few frames through `python -m testbed.render`, checked as images."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from testbed.render import RenderError, configure_gl
+
+
+def _run_render(args: list[str], env_gl: str | None = None) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
+                                                            "PYOPENGL_PLATFORM")}
+    if env_gl:
+        env["MUJOCO_GL"] = env_gl
+    return subprocess.run([sys.executable, "-m", "testbed.render", *args], env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+def _frames(path: Path) -> np.ndarray:
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(path, format="FFMPEG") as reader:
+        return np.stack([frame for frame in reader])  # noqa: C416 - len(reader) is inf
+
+
+@pytest.mark.parametrize("camera", ["chase", "top"])
+def test_render_frames_headless(write_scenario, flat_doc, tmp_path, camera) -> None:  # noqa: ANN001
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [15.0, 8.0], "radius": 2.0, "height_m": 2.0}]
+    path = write_scenario(flat_doc)
+    out = tmp_path / f"{camera}.mp4"
+    proc = _run_render(["--scenario", str(path), "--controller", "apf", "--camera", camera,
+                        "--max-seconds", "6", "--fps", "5", "--speed", "2", "--width", "320",
+                        "--height", "240", "--out", str(out)])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    frames = _frames(out)
+    assert frames.shape == (16, 240, 320, 3)  # 6 s at 2 s per video second, 5 fps: 16 frames
+    assert frames.std(axis=(1, 2, 3)).min() > 10  # not blank
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # it moves
+    diffs = [np.abs(frames[k + 1].astype(int) - frames[k].astype(int)).mean()
+             for k in range(len(frames) - 1)]
+    assert sum(d > 0 for d in diffs) >= len(diffs) // 2
+
+
+def test_render_replays_history(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    from testbed import evaluate as evaluate_cli
+
+    path = write_scenario(flat_doc)
+    assert evaluate_cli.main(["--scenario", str(path), "--controller", "apf", "--no-figures",
+                              "--out", str(tmp_path / "ev")]) == 0
+    out = tmp_path / "replay.mp4"
+    proc = _run_render(["--scenario", str(path), "--history", str(tmp_path / "ev" /
+                        "history.npz"), "--camera", "top", "--fps", "4", "--speed", "10",
+                        "--width", "160", "--height", "128", "--out", str(out)])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    hist = np.load(tmp_path / "ev" / "history.npz")
+    expected = len(range(0, len(hist["t"]), int(round(10 / 4 / 0.1))))
+    assert _frames(out).shape[0] == expected
+
+
+def test_render_bad_history(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    path = write_scenario(flat_doc)
+    (tmp_path / "h.npz").write_bytes(b"junk")
+    proc = _run_render(["--scenario", str(path), "--history", str(tmp_path / "h.npz"),
+                        "--out", str(tmp_path / "x.mp4")])
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "history" in proc.stderr
+
+
+def test_missing_gl_library_names_packages(monkeypatch) -> None:  # noqa: ANN001
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("ctypes.util.find_library", lambda name: None)
+    with pytest.raises(RenderError, match="libegl1.*libosmesa6"):
+        configure_gl()
+
+
+def test_gl_choice_respects_env(monkeypatch) -> None:  # noqa: ANN001
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert configure_gl() == "osmesa"
