@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.controller import APFController, Controller
-from testbed.errors import ControllerFileError
+from testbed.errors import ControllerFileError, read_text_file
 
 BUILTIN = ("apf",)
 DEFAULT_CONTROLLER_FILE = "controller.json"  # the trained controller shipped in models/
@@ -71,13 +71,8 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
     if str(arg) in BUILTIN:
         return APFController(), "apf (built-in)"
     path = Path(arg)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ControllerFileError(f"{path}: controller file not found "
-                                  f"(or use one of: {', '.join(BUILTIN)})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ControllerFileError(f"{path}: cannot read controller file ({exc})") from None
+    text = read_text_file(path, ControllerFileError, "controller file",
+                          f" (or use one of: {', '.join(BUILTIN)})")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -1,5 +1,9 @@
 """Exception hierarchy: every user-facing problem is a TestbedError with a one-line message."""
 
+from __future__ import annotations
+
+from pathlib import Path
+
 
 class TestbedError(Exception):
     """Base class of the errors that CLIs report in one line with exit status 2."""
@@ -17,3 +21,20 @@ class TerrainError(TestbedError):
 
 class ControllerFileError(TestbedError):
     """A controller file is missing, unreadable or invalid."""
+
+
+def read_text_file(path: Path, error: type[TestbedError], what: str, hint: str = "") -> str:
+    """A text file's contents, or `error` with one line naming the problem.
+
+    Args:
+        path: The file.
+        error: The TestbedError subclass to raise.
+        what: What the file is, for the message ("scenario file").
+        hint: Appended to the not-found message.
+    """
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found{hint}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read {what} ({exc})") from None

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.errors import ScenarioError
+from testbed.errors import ScenarioError, read_text_file
 
 _TERRAIN_SOURCES = ("fbm", "features", "file", "dem")
 _FEATURE_SHAPES = ("disc", "rect")
@@ -519,12 +519,7 @@ def load_scenario(path: str | Path) -> Scenario:
         ScenarioError: If the file is missing, is not TOML, or fails validation.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
+    text = read_text_file(path, ScenarioError, "scenario file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from testbed.world import World
 
 
 @dataclass(frozen=True)
@@ -47,3 +51,17 @@ class Backend(Protocol):
         Episodes where ``active`` is False are not advanced.
         """
         ...
+
+
+def team_size(worlds: Sequence[World]) -> int:
+    """The common team size of a batch of worlds.
+
+    Raises:
+        ValueError: For an empty batch or one whose worlds' teams differ in size.
+    """
+    if not worlds:
+        raise ValueError("need at least one world")
+    n = {w.n_robots for w in worlds}
+    if len(n) != 1:
+        raise ValueError(f"all worlds in a batch need the same team size, got {sorted(n)}")
+    return n.pop()

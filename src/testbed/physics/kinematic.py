@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from testbed.physics.base import TeamState
+from testbed.physics.base import TeamState, team_size
 from testbed.rotations import matrix_to_quat
 from testbed.world import World
 
@@ -49,14 +49,9 @@ class KinematicBackend:
     name = "kinematic"
 
     def __init__(self, worlds: Sequence[World]) -> None:
-        if not worlds:
-            raise ValueError("need at least one world")
-        n = {w.n_robots for w in worlds}
-        if len(n) != 1:
-            raise ValueError(f"all worlds in a batch need the same team size, got {sorted(n)}")
+        self.n_robots = team_size(worlds)
         self.worlds = list(worlds)
         self.n_episodes = len(worlds)
-        self.n_robots = n.pop()
         self.control_dt = worlds[0].scenario.simulation.control_dt_s
         self._offsets = np.stack([w.layout.offsets for w in worlds])  # (B, N, 2)
         self._centre = np.zeros((self.n_episodes, 2))

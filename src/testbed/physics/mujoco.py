@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from testbed.physics.base import TeamState
+from testbed.physics.base import TeamState, team_size
 from testbed.rotations import quat_to_matrix
 from testbed.world import World
 
@@ -30,14 +30,9 @@ class MujocoBackend:
     name = "mujoco"
 
     def __init__(self, worlds: Sequence[World], exact_energy: bool = False) -> None:
-        if not worlds:
-            raise ValueError("need at least one world")
-        n = {w.n_robots for w in worlds}
-        if len(n) != 1:
-            raise ValueError(f"all worlds in a batch need the same team size, got {sorted(n)}")
+        self.n_robots = team_size(worlds)
         self.worlds = list(worlds)
         self.n_episodes = len(worlds)
-        self.n_robots = n.pop()
         sims = {w.scenario.simulation for w in worlds}
         if len(sims) != 1:
             raise ValueError("all worlds in a batch need the same [simulation] settings")
