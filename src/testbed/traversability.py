@@ -20,6 +20,8 @@ non-traversable.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,10 +88,20 @@ def _closed_form(z: np.ndarray, half: int, d: float) -> np.ndarray:
     """
     ny, _ = z.shape
     out = np.empty(z.shape)
-    for r0 in range(0, ny, _BLOCK_ROWS):
+
+    def block(r0: int) -> None:
         r1 = min(ny, r0 + _BLOCK_ROWS)
         lo, hi = max(0, r0 - half), min(ny, r1 + half)
         out[r0:r1] = _closed_form_block(z[lo:hi], half, d)[r0 - lo:r1 - lo]
+
+    starts = range(0, ny, _BLOCK_ROWS)
+    workers = min(len(starts), os.cpu_count() or 1)
+    if workers > 1:  # NumPy and scipy.ndimage release the GIL: blocks run in parallel
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(block, starts))
+    else:
+        for r0 in starts:
+            block(r0)
     return out
 
 
