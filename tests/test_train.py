@@ -150,3 +150,20 @@ def test_training_improves_on_mujoco(small: Path) -> None:
     best = [r.best_fitness for r in res.history]
     assert all(b2 <= b1 for b1, b2 in zip(best, best[1:], strict=False))
     assert np.isfinite(best[-1])
+
+
+def test_clearance_term(small: Path) -> None:
+    """Passing closer than threshold + margin costs clearance_per_m per missing metre."""
+    import dataclasses
+
+    world = build_world(load_scenario(small))
+    r = run_episode(world, GFSController(expert_genome()), "kinematic")
+    p = Penalties()
+    closest = 1.2
+    d = np.full_like(r.obstacle_distance, 5.0)
+    d[len(d) // 2, 0] = closest
+    t = episode_terms(dataclasses.replace(r, obstacle_distance=d), world, p)
+    assert t["clearance"] == pytest.approx(p.clearance_per_m * (1.0 + p.clearance_margin_m
+                                                                - closest))
+    far = episode_terms(dataclasses.replace(r, obstacle_distance=np.full_like(d, 5.0)), world, p)
+    assert far["clearance"] == 0.0

@@ -7,6 +7,10 @@ For one episode, the terms are (all in "metres of path", to be minimized):
   robots), when a robot hit an obstacle or left the map;
 * ``tolerance``: ``tolerance`` plus ``remaining`` times the distance beyond the tolerance
   (sum over robots), when the team did not end within tolerance (timeout, stall);
+* ``clearance``: ``clearance_per_m`` per metre by which the closest approach to an obstacle
+  fell short of the collision threshold plus ``clearance_margin_m`` (a soft safety margin:
+  without it the GA learns to skim obstacles at the threshold on the training maps, which
+  does not carry over to new terrain);
 * ``tilt``: ``tilt`` plus ``tilt_per_deg`` per degree, when the box's max |roll| or |pitch|
   exceeded the limit;
 * ``physics``: ``physics`` when the simulation failed;
@@ -31,7 +35,7 @@ from testbed.metrics import path_lengths
 from testbed.scenario import load_scenario
 from testbed.world import World, build_world
 
-TERM_NAMES = ("path_length", "collision", "tolerance", "tilt", "physics", "energy")
+TERM_NAMES = ("path_length", "collision", "tolerance", "clearance", "tilt", "physics", "energy")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,8 @@ class Penalties:
     collision: float = 1000.0
     tolerance: float = 200.0
     remaining: float = 10.0  # per metre left to go [-]
+    clearance_margin_m: float = 0.5  # wanted clearance beyond the collision threshold [m]
+    clearance_per_m: float = 100.0  # per metre of missing clearance [-]
     tilt: float = 100.0
     tilt_per_deg: float = 50.0  # per degree over the limit [m/deg]
     physics: float = 5000.0
@@ -60,6 +66,10 @@ def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str
         terms["collision"] = p.collision + p.remaining * float(err.sum())
     elif not result.success:
         terms["tolerance"] = p.tolerance + p.remaining * left
+    closest = float(result.obstacle_distance.min()) if result.t.size else float("inf")
+    wanted = sc.limits.collision_threshold_m + p.clearance_margin_m
+    if np.isfinite(closest) and closest < wanted:
+        terms["clearance"] = p.clearance_per_m * (wanted - closest)
     rpy = np.degrees(np.abs(result.rpy[:, :2])) if result.t.size else np.zeros((1, 2))
     excess = float(rpy.max()) - sc.traversability.max_slope_deg
     if excess > 0:
