@@ -64,8 +64,9 @@ def main() -> None:
                     and slope <= a.flat
                     and chk.straight_line_blocked(sc.limits.collision_threshold_m)
                     and chk.corridor_exists)
-            notes.append(f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/{chk.goal_clearance_m:.1f}"
-                         f" line {chk.straight_min_distance_m:.2f} corr {chk.corridor_exists}")
+            notes.append(f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/"
+                         f"{chk.goal_clearance_m:.1f} line {chk.straight_min_distance_m:.2f}"
+                         f" corr {chk.corridor_exists}")
             ok &= good
         if ok:
             print(f"seed {seed}: PASS obstacles {100 * frac:.1f}% | " + " | ".join(notes),

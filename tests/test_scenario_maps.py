@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIO_DIR
 from scipy import ndimage
 
 from testbed.reachability import check_scenario_map
 from testbed.scenario import load_scenario
 from testbed.world import build_world
+
+from conftest import SCENARIO_DIR
 
 
 def _world(name: str):  # noqa: ANN202
