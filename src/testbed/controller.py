@@ -60,7 +60,7 @@ class APFController:
     k_rep: float = 1.0
     influence_m: float = 4.0
     margin_m: float = 0.8
-    swirl: float = 0.3
+    swirl: float = 0.8
     goal_radius_m: float = 3.0
     v_max: float = 4.0
     name: str = "apf"
