@@ -50,7 +50,8 @@ def _paper_row(name: str) -> str:
 def _render(scenario: Path, history: Path, out: Path) -> None:
     """Film a stored episode with `python -m testbed.render` (its own process picks the GL)."""
     cmd = [sys.executable, "-m", "testbed.render", "--scenario", str(scenario), "--history",
-           str(history), "--camera", "chase", "--out", str(out)]
+           str(history), "--camera", "chase", "--fps", "10", "--width", "640", "--height",
+           "368", "--out", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         lines = proc.stderr.strip().splitlines() or ["failed"]
