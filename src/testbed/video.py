@@ -20,6 +20,7 @@ _TRAVERSABLE_RGB = (196, 160, 122)  # sand [0-255]
 _OBSTACLE_RGB = (70, 45, 40)  # dark rock [0-255]
 _TRAIL_EVERY_S = 0.5  # spacing of trail points [s]
 _TRAIL_WIDTH_M = {"chase": 0.12, "top": 0.4}  # trail line width per camera [m]
+_TRAIL_MAX_POINTS = 120  # the trail is thinned to at most this many points per robot [-]
 _TARGET_MARK_M = 0.6  # radius of the drawn target markers (the tolerance is smaller) [m]
 _TRAIL_LIFT_M = 0.15  # trail height above the robots' contact points [m]
 
@@ -112,7 +113,8 @@ def frames(world: World, hist: dict[str, np.ndarray], camera: str, fps: int, spe
             data.qpos[qadr + 3:qadr + 7] = hist["box_quat"][k]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=camera)
-            past = hist["robot_pos"][:k + 1:trail_stride].copy()
+            stride_k = max(trail_stride, -(-k // _TRAIL_MAX_POINTS))  # software GL: few geoms
+            past = hist["robot_pos"][:k + 1:stride_k].copy()
             past = np.concatenate([past, hist["robot_pos"][k:k + 1]], axis=0)
             past[..., 2] += _TRAIL_LIFT_M
             for i in range(world.n_robots):
