@@ -14,6 +14,13 @@ _OUTLINE_EVERY_S = 10.0  # the object's outline is drawn at this interval [s]
 _HIGHLIGHT = "red"  # colour of the robot 1 - robot N edge, as in the paper
 
 
+def _save(fig, path: Path, dpi: int = 120) -> Path:  # noqa: ANN001 - matplotlib Figure
+    """Write a figure as PNG and free it."""
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _outline_order(world: World) -> np.ndarray:
     """Robot indices in angular order around the object centre (its outline)."""
     off = world.layout.offsets
@@ -52,9 +59,7 @@ def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
     ax.plot([], [], color="0.15", lw=0.8, label=f"object every {_OUTLINE_EVERY_S:g} s")
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
     ax.set_title(f"{sc.name}: trajectories ({result.reason}, t = {result.time_s:.1f} s)")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def positions_figure(result: EpisodeResult, world: World, path: Path) -> Path:
@@ -88,9 +93,7 @@ def positions_figure(result: EpisodeResult, world: World, path: Path) -> Path:
         ax.set_title(f"{sc.name}: {title} positions")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def obstacle_distance_figure(result: EpisodeResult, world: World, path: Path) -> Path:
@@ -108,9 +111,7 @@ def obstacle_distance_figure(result: EpisodeResult, world: World, path: Path) ->
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{sc.name}: nearest-obstacle distance")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def attitude_figure(result: EpisodeResult, world: World, path: Path) -> Path:
@@ -131,9 +132,7 @@ def attitude_figure(result: EpisodeResult, world: World, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(f"{sc.name}: object attitude (3-2-1 Euler, {result.physics})")
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def terrain_figure(world: World, path: Path) -> Path:
@@ -156,9 +155,7 @@ def terrain_figure(world: World, path: Path) -> Path:
     draw_traversability(ax2, t)
     ax2.set_title(f"traversability map: dark = slope >= {t.max_slope_deg:g} deg "
                   f"({100 * t.obstacles.mean():.1f}%)")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def episode_figures(result: EpisodeResult, world: World, out: Path) -> list[Path]:

@@ -55,22 +55,17 @@ class Universes:
 
 def structures(u: Universes) -> tuple[FISStructure, FISStructure]:
     """The two FIS structures (variables and the full 3 x 3 rule grid)."""
-    ante = grid_antecedents(2, N_TERMS)
-    fis1 = FISStructure(
-        inputs=(Variable("d_t", 0.0, u.target_distance_m, TERMS),
-                Variable("alpha_t", 0.0, math.pi, TERMS)),
-        outputs=(Variable("v_t", 0.0, u.target_speed_mps, TERMS),
-                 Variable("beta_t", 0.0, math.pi, TERMS)),
-        antecedents=ante,
-    )
-    fis2 = FISStructure(
-        inputs=(Variable("d_o", 0.0, u.obstacle_distance_m, TERMS),
-                Variable("alpha_o", 0.0, math.pi, TERMS)),
-        outputs=(Variable("v_o", 0.0, u.obstacle_speed_mps, TERMS),
-                 Variable("beta_o", 0.0, math.pi, TERMS)),
-        antecedents=ante,
-    )
-    return fis1, fis2
+    def one(suffix: str, distance_m: float, speed_mps: float) -> FISStructure:
+        return FISStructure(
+            inputs=(Variable(f"d_{suffix}", 0.0, distance_m, TERMS),
+                    Variable(f"alpha_{suffix}", 0.0, math.pi, TERMS)),
+            outputs=(Variable(f"v_{suffix}", 0.0, speed_mps, TERMS),
+                     Variable(f"beta_{suffix}", 0.0, math.pi, TERMS)),
+            antecedents=grid_antecedents(2, N_TERMS),
+        )
+
+    return (one("t", u.target_distance_m, u.target_speed_mps),
+            one("o", u.obstacle_distance_m, u.obstacle_speed_mps))
 
 
 def _input_mfs(g: np.ndarray, top: float) -> np.ndarray:
