@@ -32,14 +32,7 @@ def test_goldens_belong_to_the_shipped_controller(shipped, goldens) -> None:  # 
     assert set(goldens["scenarios"]) == set(PAPER_SCENARIOS)
 
 
-# The shipped controller (runs/v3, seed 0) collides on test-1 at t = 96.7 s, 2 cm inside the
-# collision threshold: recorded as a known failure, strict, so that a fix shows up.
-_KNOWN_FAILURES = {"test-1"}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="known: collides on test-1"))
-    if n in _KNOWN_FAILURES else n for n in PAPER_SCENARIOS])
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
 def test_final_positions(name: str, shipped, goldens) -> None:  # noqa: ANN001
     state = final_state(SCENARIO_DIR / f"{name}.toml", shipped[1])
     assert state["reason"] == "success"

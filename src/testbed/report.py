@@ -18,18 +18,10 @@ from testbed.episode import run_episode
 from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import episode_metrics
+from testbed.paper import PAPER
 from testbed.scenario import load_scenario
 from testbed.train import package_versions
 from testbed.world import build_world
-
-# Choi & Kim (AAS 21-238), Section 4: total path length [m] and straight-line sum [m]
-PAPER = {
-    "train-1": (419.03, 396.02),
-    "train-2": (369.23, 356.10),
-    "test-1": (351.84, 286.37),
-    "test-2": (419.09, 405.01),
-    "test-3": (328.59, 322.50),
-}
 
 
 def _row(label: str, m: dict[str, Any]) -> str:
