@@ -18,25 +18,45 @@ from testbed.episode import run_episode
 from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import episode_metrics
-from testbed.paper import PAPER
+from testbed.paper import PAPER, paper_ratio
+from testbed.reachability import check_scenario_map
 from testbed.scenario import load_scenario
 from testbed.train import package_versions
 from testbed.world import build_world
 
 
-def _row(label: str, m: dict[str, Any]) -> str:
+def meets_paper(m: dict[str, Any], max_tilt_deg: float) -> bool | None:
+    """Whether an episode meets everything the paper reports for its scenario (None: no row).
+
+    Success (every robot within tolerance), no collision, |roll| and |pitch| below the limit,
+    and a path no longer, relative to the straight-line sum, than the paper's.
+    """
+    if m["scenario"] not in PAPER:
+        return None
+    return bool(m["success"] and not m["collided"] and m["max_abs_roll_deg"] < max_tilt_deg
+                and m["max_abs_pitch_deg"] < max_tilt_deg
+                and m["path_ratio"] <= paper_ratio(m["scenario"]))
+
+
+def _row(label: str, m: dict[str, Any], meets: bool | None) -> str:
     energy = "-" if m["energy_j"] is None else f"{m['energy_j'] / 1000:.1f}"
+    verdict = "-" if meets is None else ("yes" if meets else "no")
     return (f"| {m['scenario']} | {label} | {'yes' if m['success'] else 'no'} ({m['reason']}) | "
             f"{'yes' if m['collided'] else 'no'} | {m['path_length_total_m']:.2f} | "
             f"{m['path_ratio']:.3f} | {m['min_obstacle_distance_m']:.2f} | "
             f"{m['max_abs_roll_deg']:.2f} | {m['max_abs_pitch_deg']:.2f} | {energy} | "
-            f"{max(m['final_error_m']):.3f} | {m['time_s']:.1f} |")
+            f"{max(m['final_error_m']):.3f} | {m['time_s']:.1f} | {verdict} |")
 
 
 def _paper_row(name: str) -> str:
     path, straight = PAPER[name]
     return (f"| {name} | paper (Choi & Kim) | yes | no | {path:.2f} | {path / straight:.3f} | "
-            "> 1 | < 3 | < 3 | - | < 0.2 | - |")
+            "> 1 | < 3 | < 3 | - | < 0.2 | - | - |")
+
+
+def _optimum_row(name: str, ratio: float, straight: float) -> str:
+    return (f"| {name} | shortest collision-free paths | - | no | {ratio * straight:.2f} | "
+            f"{ratio:.3f} | >= 1 | - | - | - | 0 | - | - |")
 
 
 def _render(scenario: Path, history: Path, out: Path) -> None:
@@ -70,20 +90,24 @@ def write_report(controller_arg: str | None, out: Path,
         for label, ctrl in (("trained", controller), ("apf", APFController())):
             result = run_episode(world, ctrl, "mujoco", exact_energy=True)
             m = episode_metrics(result, world)
+            m["meets_paper"] = meets_paper(m, world.scenario.traversability.max_slope_deg)
             where = out / name / label
             episode_figures(result, world, where)
             np.savez_compressed(where / "history.npz", **result.to_npz_dict())
             if videos and label == "trained":
                 _render(path, where / "history.npz", where / "video.mp4")
             all_metrics[f"{name}/{label}"] = m
-            rows.append(_row(label if label == "apf" else "trained GFS", m))
+            rows.append(_row(label if label == "apf" else "trained GFS", m, m["meets_paper"]))
+        optimum = check_scenario_map(world).shortest_ratio
+        all_metrics[f"{name}/shortest_ratio"] = optimum
+        rows.append(_optimum_row(name, optimum, m["straight_line_total_m"]))
         if name in PAPER:
             rows.append(_paper_row(name))
     (out / "metrics.json").write_text(json.dumps(_json_safe(all_metrics), indent=2) + "\n")
     versions = package_versions()
     header = ("| scenario | controller | success | collision | path [m] | path / straight | "
               "min d_o [m] | max abs roll [deg] | max abs pitch [deg] | energy [kJ] | "
-              "max final error [m] | time [s] |")
+              "max final error [m] | time [s] | meets the paper |")
     lines = [
         "# testbed report: the paper's scenarios in MuJoCo",
         "",
@@ -103,6 +127,11 @@ def write_report(controller_arg: str | None, out: Path,
         "* versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
         "* paper rows: the paper reports success without collision, roll and pitch within "
         "3 deg and every robot in tolerance for all five; its path lengths are Section 4's",
+        "* meets the paper: success, no collision, roll and pitch under the limit, and path / "
+        "straight no more than the paper's",
+        "* shortest collision-free paths: each robot's shortest path keeping the collision "
+        "threshold (a 32-direction grid geodesic, high by at most 1.3%), summed; no "
+        "controller can do better",
         "",
         header,
         "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",

@@ -1,0 +1,53 @@
+"""The one-command report: figures, summary rows and the paper check."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from testbed.paper import PAPER, paper_ratio
+from testbed.report import meets_paper, write_report
+
+FIGURES = ("trajectory.png", "positions.png", "obstacle_distance.png", "attitude.png")
+
+
+def test_report_writes_figures_summary_and_metrics(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [12.0, 12.0], "radius": 1.5, "height_m": 2.0}]
+    flat_doc["limits"]["max_time_s"] = 20
+    path = write_scenario(flat_doc)
+    out = tmp_path / "report"
+    summary = write_report("apf", out, [path])
+    assert (out / "terrain_flat.png").stat().st_size > 10_000
+    for label in ("trained", "apf"):
+        for fig in FIGURES:
+            assert (out / "flat" / label / fig).stat().st_size > 10_000, fig
+        assert (out / "flat" / label / "history.npz").is_file()
+    text = summary.read_text()
+    rows = [r for r in text.splitlines() if r.startswith("| flat |")]
+    assert len(rows) == 3  # the controller, the APF baseline, the shortest paths
+    assert "shortest collision-free paths" in rows[2]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert {"flat/trained", "flat/apf", "flat/shortest_ratio"} <= set(metrics)
+    assert metrics["flat/apf"]["meets_paper"] is None  # not one of the paper's scenarios
+    assert metrics["flat/shortest_ratio"] > 1.0  # the disc sits on the straight paths
+    assert "apf" in text and "versions:" in text
+
+
+def _metrics(name: str, ratio: float, **kw) -> dict:  # noqa: ANN003
+    m = {"scenario": name, "success": True, "collided": False, "max_abs_roll_deg": 2.0,
+         "max_abs_pitch_deg": 2.0, "path_ratio": ratio}
+    m.update(kw)
+    return m
+
+
+@pytest.mark.parametrize("name", sorted(PAPER))
+def test_meets_paper_checks_every_condition(name: str) -> None:
+    r = paper_ratio(name)
+    assert meets_paper(_metrics(name, r), 3.0)
+    assert not meets_paper(_metrics(name, r + 1e-3), 3.0)
+    assert not meets_paper(_metrics(name, 1.0, success=False), 3.0)
+    assert not meets_paper(_metrics(name, 1.0, collided=True), 3.0)
+    assert not meets_paper(_metrics(name, 1.0, max_abs_pitch_deg=3.0), 3.0)
+    assert meets_paper(_metrics("elsewhere", 1.0), 3.0) is None
