@@ -21,6 +21,7 @@ from testbed.ga import GAConfig, GAResult, GenerationRecord, run_ga
 from testbed.genome import N_GENES, initial_population
 from testbed.gfs import controller_dict
 from testbed.physics import BACKENDS
+from testbed.physics.mujoco import STEP_TIMER
 from testbed.scenario import load_scenario
 
 DEFAULT_TRAINING = ("train-1", "train-2")
@@ -124,6 +125,7 @@ def train(args: argparse.Namespace) -> Path:
                                           "ga": config.__dict__})
     objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics)
     t0 = time.perf_counter()
+    step_s0 = STEP_TIMER["seconds"]
     progress = Progress(config.generations)
     with make_executor(args.executor, args.workers) as executor:
         try:
@@ -134,6 +136,9 @@ def train(args: argparse.Namespace) -> Path:
         finally:
             progress.close()
     wall = time.perf_counter() - t0
+    # mj_step time is only seen where the episodes run in this process
+    in_process = args.executor == "serial" and args.physics == "mujoco"
+    physics_s = STEP_TIMER["seconds"] - step_s0 if in_process else None
     extra = {
         "training": {
             "scenarios": [load_scenario(p).name for p in scenarios],
@@ -145,6 +150,7 @@ def train(args: argparse.Namespace) -> Path:
             "generations_run": result.generations_run,
             "stopped_because": result.stopped_because,
             "wall_s_this_session": wall,
+            "mj_step_s_this_session": physics_s,
         },
         "fitness": result.best_evaluation.fitness,
         "fitness_terms": dict(result.best_evaluation.terms),
@@ -196,6 +202,10 @@ def main(argv: list[str] | None = None) -> int:
         doc = json.loads(path.read_text())
         print(f"best fitness {doc['fitness']:.2f} m; terms "
               + ", ".join(f"{k} {v:.2f}" for k, v in doc["fitness_terms"].items() if v))
+        tr = doc["training"]
+        wall, step = tr["wall_s_this_session"], tr["mj_step_s_this_session"]
+        note = f", mj_step {step:.0f} s, wall / mj_step {wall / step:.2f}" if step else ""
+        print(f"training wall {wall:.0f} s{note}")
         print(f"wrote {path}")
         return 0
 
