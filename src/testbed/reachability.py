@@ -26,8 +26,9 @@ class ScenarioCheck:
             through at any orientation with every robot clear of the collision threshold.
         shortest_ratio: Sum over robots of each robot's shortest path that keeps the
             collision threshold to obstacles, over the straight-line sum (see
-            :func:`geodesic_lengths`). No controller can beat it, since every robot of a
-            collision-free run drives such a path; ``inf`` where some robot has none.
+            :func:`geodesic_lengths`). No controller can beat it by more than that estimate's
+            error (at most 1.3% plus cell rounding), since every robot of a collision-free run
+            drives such a path; ``inf`` where some robot has none.
     """
 
     start_clearance_m: float

@@ -131,7 +131,7 @@ def write_report(controller_arg: str | None, out: Path,
         "straight no more than the paper's",
         "* shortest collision-free paths: each robot's shortest path keeping the collision "
         "threshold (a 32-direction grid geodesic, high by at most 1.3%), summed; no "
-        "controller can do better",
+        "controller can do better by more than that error",
         "",
         header,
         "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",

@@ -1,0 +1,131 @@
+"""Random solvable transport scenarios on generated fBm maps, for success rates over many maps."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from testbed.errors import TestbedError
+from testbed.reachability import ScenarioCheck, check_scenario_map
+from testbed.scenario import parse_scenario
+from testbed.world import World, build_world
+
+
+@dataclass(frozen=True)
+class GeneratorSpec:
+    """How scenarios are drawn. The defaults are the paper test map's terrain statistics.
+
+    Attributes:
+        size_m: Side of the square map in [m].
+        resolution_m: Grid spacing in [m].
+        hurst: fBm Hurst exponent.
+        relief_m: fBm peak-to-peak relief over the whole map in [m] (a smaller map needs
+            less for the same slopes).
+        cutoff_m: Shortest fBm wavelength in [m].
+        min_distance_m: Smallest start-to-target distance of the team's centre in [m].
+        margin_m: Smallest distance of a centre from the map edge in [m].
+        clearance_m: Smallest robot-to-obstacle distance at the start and target in [m].
+        blocked: Accept only scenarios where some robot's straight path comes within the
+            collision threshold of an obstacle (as the paper's test scenarios), so that every
+            episode tests obstacle avoidance.
+        max_time_s: Episode time limit in [s].
+        max_tries: Draws per scenario before giving up.
+    """
+
+    size_m: float = 100.0
+    resolution_m: float = 0.5
+    hurst: float = 0.8
+    relief_m: float = 1.2
+    cutoff_m: float = 8.0
+    min_distance_m: float = 60.0
+    margin_m: float = 8.0
+    clearance_m: float = 1.5
+    blocked: bool = True
+    max_time_s: float = 200.0
+    max_tries: int = 100
+
+    def __post_init__(self) -> None:
+        span = math.sqrt(2.0) * (self.size_m - 2 * self.margin_m)
+        if self.size_m <= 0 or self.resolution_m <= 0 or self.margin_m < 2:
+            raise ValueError("size_m and resolution_m must be positive and margin_m >= 2")
+        if not 0 < self.min_distance_m < span:
+            raise ValueError(f"min_distance_m must be in (0, {span:.1f}) for this map and margin")
+        if self.max_tries < 1 or self.max_time_s <= 0:
+            raise ValueError("max_tries and max_time_s must be positive")
+
+
+@dataclass(frozen=True)
+class Generated:
+    """One accepted scenario.
+
+    Attributes:
+        seed: The seed it was drawn from.
+        world: Its built world (the scenario is ``world.scenario``).
+        check: Its map check (clearance, corridor, shortest paths).
+        tries: Draws it took.
+    """
+
+    seed: int
+    world: World
+    check: ScenarioCheck
+    tries: int
+
+
+def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
+    """The 2 m square's corners (robot order of the paper's tables) about a centre."""
+    corners = np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]])
+    c, s = math.cos(yaw), math.sin(yaw)
+    pts = centre + corners @ np.array([[c, s], [-s, c]])
+    return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
+
+
+def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
+    lo, hi = spec.margin_m, spec.size_m - spec.margin_m
+    while True:
+        a, b = rng.uniform(lo, hi, size=2), rng.uniform(lo, hi, size=2)
+        if np.linalg.norm(b - a) >= spec.min_distance_m:
+            break
+    return {
+        "name": name,
+        "terrain": {"source": "fbm", "size_m": spec.size_m, "resolution_m": spec.resolution_m,
+                    "seed": int(rng.integers(0, 2**31 - 1)), "hurst": spec.hurst,
+                    "relief_m": spec.relief_m, "cutoff_m": spec.cutoff_m},
+        "traversability": {"patch_half_width": 2, "max_slope_deg": 3.0},
+        "team": {"initial": _square(a, rng.uniform(0.0, math.pi / 2)),
+                 "target": _square(b, rng.uniform(0.0, math.pi / 2))},
+        "limits": {"target_tolerance_m": 0.2, "collision_threshold_m": 1.0,
+                   "max_time_s": spec.max_time_s},
+    }
+
+
+def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
+    """Draw scenarios from ``seed`` until one is solvable, and return it.
+
+    A draw is an fBm map, a start and a target pose of the team (centres uniform on the map
+    inside the margin and at least ``min_distance_m`` apart, yaws uniform). It is accepted when
+    the robots fit the map's traversable cells (`build_world`), every robot has
+    ``clearance_m`` at the start and the target, a collision-free corridor joins them
+    (`check_scenario_map`), and (with ``blocked``) driving straight would collide. The same
+    seed always gives the same scenario.
+
+    Raises:
+        TestbedError: If no draw in ``max_tries`` is accepted.
+    """
+    spec = spec or GeneratorSpec()
+    rng = np.random.default_rng([int(seed), 0x5EED])
+    for tries in range(1, spec.max_tries + 1):
+        doc = _draw(rng, spec, f"gen-{seed}")
+        try:
+            world = build_world(parse_scenario(doc, Path.cwd()))
+        except TestbedError:
+            continue
+        chk = check_scenario_map(world)
+        if (chk.start_clearance_m >= spec.clearance_m and chk.goal_clearance_m >= spec.clearance_m
+                and chk.corridor_exists and math.isfinite(chk.shortest_ratio)
+                and (not spec.blocked or chk.straight_line_blocked(
+                    world.scenario.limits.collision_threshold_m))):
+            return Generated(seed=int(seed), world=world, check=chk, tries=tries)
+    raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws")

@@ -1,0 +1,122 @@
+"""CLI: ``python -m testbed.sweep``: success rates of a controller and the APF on generated maps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.stats import binomtest
+
+from testbed.cli import run_cli
+from testbed.controller import APFController
+from testbed.controllers import load_controller
+from testbed.episode import run_episodes
+from testbed.errors import TestbedError
+from testbed.evaluate import _json_safe
+from testbed.generate import GeneratorSpec, generate
+from testbed.metrics import episode_metrics
+from testbed.physics import BACKENDS
+
+_BATCH = 32  # episodes stepped in lockstep
+
+
+def success_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success rate (scipy.stats.binomtest)."""
+    if n == 0:
+        return (0.0, 1.0)
+    ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(ci.low), float(ci.high))
+
+
+def _summary(label: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+    low, high = success_interval(len(ok), n)
+    ratios = [r["path_ratio"] for r in ok]
+    excess = [r["path_ratio"] / r["shortest_ratio"] for r in ok]
+    reasons: dict[str, int] = {}
+    for r in rows:
+        reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+    return {
+        "controller": label, "episodes": n, "successes": len(ok),
+        "success_rate": len(ok) / n if n else math.nan, "success_ci95": [low, high],
+        "reasons": dict(sorted(reasons.items())),
+        "median_path_ratio": float(np.median(ratios)) if ratios else math.nan,
+        "median_path_over_shortest": float(np.median(excess)) if excess else math.nan,
+    }
+
+
+def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out: Path,
+          spec: GeneratorSpec | None = None) -> dict[str, Any]:
+    """Generate ``n_maps`` scenarios from seeds ``seed .. seed + n_maps - 1`` and run both
+    controllers on each; write ``sweep.json`` and ``summary.md``; return the summary."""
+    if n_maps < 1:
+        raise TestbedError(f"--maps must be at least 1, got {n_maps}")
+    controller, source = load_controller(controller_arg)
+    maps = [generate(seed + i, spec) for i in range(n_maps)]
+    rows: dict[str, list[dict[str, Any]]] = {"trained": [], "apf": []}
+    for label, ctrl in (("trained", controller), ("apf", APFController())):
+        for b0 in range(0, n_maps, _BATCH):
+            batch = maps[b0:b0 + _BATCH]
+            results = run_episodes([g.world for g in batch], ctrl, physics)
+            for g, res in zip(batch, results, strict=True):
+                m = episode_metrics(res, g.world)
+                rows[label].append({
+                    "seed": g.seed, "terrain_seed": g.world.scenario.terrain.fbm.seed,
+                    "success": m["success"], "reason": m["reason"], "time_s": m["time_s"],
+                    "path_ratio": m["path_ratio"], "shortest_ratio": g.check.shortest_ratio,
+                    "min_obstacle_distance_m": m["min_obstacle_distance_m"],
+                    "max_abs_roll_deg": m["max_abs_roll_deg"],
+                    "max_abs_pitch_deg": m["max_abs_pitch_deg"],
+                })
+    summary = {"controller_file": source, "physics": physics, "seeds": [seed, seed + n_maps - 1],
+               "generator": (spec or GeneratorSpec()).__dict__,
+               "results": [_summary(source, rows["trained"]), _summary("apf", rows["apf"])]}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps(_json_safe({**summary, "episodes": rows}),
+                                               indent=2) + "\n")
+    lines = [
+        f"# Sweep: {n_maps} generated maps (seeds {seed}..{seed + n_maps - 1}), {physics}",
+        "",
+        "| controller | success | rate [95% CI] | ends | median path / straight | "
+        "median path / shortest |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for s in summary["results"]:
+        low, high = s["success_ci95"]
+        ends = ", ".join(f"{k} {v}" for k, v in s["reasons"].items())
+        lines.append(f"| {s['controller']} | {s['successes']}/{s['episodes']} | "
+                     f"{s['success_rate']:.2f} [{low:.2f}, {high:.2f}] | {ends} | "
+                     f"{s['median_path_ratio']:.3f} | {s['median_path_over_shortest']:.3f} |")
+    lines += ["", "Path ratios are over successful episodes; 'shortest' is the map's shortest "
+              "collision-free paths (testbed.reachability)."]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(prog="python -m testbed.sweep", description=__doc__)
+    p.add_argument("--controller", default=None,
+                   help="controller JSON file or 'apf' (default: the trained one in models/)")
+    p.add_argument("--maps", type=int, default=50, help="number of generated maps")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the first map")
+    p.add_argument("--physics", choices=BACKENDS, default="mujoco")
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+
+    def body() -> int:
+        sweep(args.controller, args.maps, args.seed, args.physics, args.out)
+        print((args.out / "summary.md").read_text())
+        print(f"wrote {args.out / 'summary.md'}")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

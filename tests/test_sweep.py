@@ -1,0 +1,75 @@
+"""Generated scenarios and success-rate sweeps."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from testbed.generate import GeneratorSpec, generate
+from testbed.reachability import check_scenario_map
+from testbed.sweep import main, success_interval, sweep
+
+# relief is peak to peak over the map: a smaller map needs less for the same slopes
+SMALL = GeneratorSpec(size_m=40.0, relief_m=0.6, min_distance_m=20.0, margin_m=5.0,
+                      max_time_s=60.0)
+
+
+def test_same_seed_same_scenario_and_seeds_differ() -> None:
+    a, b, c = generate(3, SMALL), generate(3, SMALL), generate(4, SMALL)
+    assert np.array_equal(a.world.elevation.elevation, b.world.elevation.elevation)
+    assert np.array_equal(a.world.scenario.team.initial, b.world.scenario.team.initial)
+    assert not np.array_equal(a.world.scenario.team.initial, c.world.scenario.team.initial)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_generated_scenarios_are_solvable_and_non_trivial(seed: int) -> None:
+    g = generate(seed, SMALL)
+    sc = g.world.scenario
+    chk = check_scenario_map(g.world)
+    assert chk == g.check
+    assert chk.corridor_exists and math.isfinite(chk.shortest_ratio)
+    assert min(chk.start_clearance_m, chk.goal_clearance_m) >= SMALL.clearance_m
+    assert chk.straight_line_blocked(sc.limits.collision_threshold_m)
+    centres = sc.team.initial.mean(axis=0), sc.team.target.mean(axis=0)
+    assert np.linalg.norm(centres[1] - centres[0]) >= SMALL.min_distance_m
+    for c in centres:
+        assert (c >= SMALL.margin_m - 1e-9).all() and (c <= 40.0 - SMALL.margin_m + 1e-9).all()
+
+
+def test_bad_generator_settings_are_refused() -> None:
+    with pytest.raises(ValueError, match="min_distance_m"):
+        GeneratorSpec(size_m=40.0, margin_m=5.0, min_distance_m=60.0)
+    with pytest.raises(ValueError):
+        GeneratorSpec(max_tries=0)
+
+
+def test_wilson_interval_matches_the_formula() -> None:
+    k, n, z = 8, 10, 1.959963984540054
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    low, high = success_interval(k, n)
+    assert low == pytest.approx(centre - half, abs=1e-9)
+    assert high == pytest.approx(centre + half, abs=1e-9)
+    assert success_interval(0, 0) == (0.0, 1.0)
+
+
+def test_sweep_counts_and_writes(tmp_path) -> None:  # noqa: ANN001
+    summary = sweep("apf", 3, 10, "kinematic", tmp_path, SMALL)
+    doc = json.loads((tmp_path / "sweep.json").read_text())
+    assert [r["seed"] for r in doc["episodes"]["apf"]] == [10, 11, 12]
+    for s, label in zip(summary["results"], ("trained", "apf"), strict=True):
+        assert s["episodes"] == 3 and sum(s["reasons"].values()) == 3
+        assert s["successes"] == sum(r["success"] for r in doc["episodes"][label])
+        low, high = s["success_ci95"]
+        assert low <= s["success_rate"] <= high
+    assert "| apf |" in (tmp_path / "summary.md").read_text()
+
+
+def test_sweep_cli_rejects_zero_maps(tmp_path, capsys) -> None:  # noqa: ANN001
+    assert main(["--maps", "0", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--maps" in err[0]
