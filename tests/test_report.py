@@ -51,3 +51,10 @@ def test_meets_paper_checks_every_condition(name: str) -> None:
     assert not meets_paper(_metrics(name, 1.0, collided=True), 3.0)
     assert not meets_paper(_metrics(name, 1.0, max_abs_pitch_deg=3.0), 3.0)
     assert meets_paper(_metrics("elsewhere", 1.0), 3.0) is None
+
+
+def test_optimum_row_has_every_column() -> None:
+    from testbed.report import _optimum_row
+
+    for ratio in (1.05, float("nan"), float("inf")):
+        assert _optimum_row("x", ratio, 100.0).count("|") == 14  # 13 columns

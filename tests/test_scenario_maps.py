@@ -115,3 +115,8 @@ def test_the_paper_result_is_possible(name: str) -> None:
     """
     chk = check_scenario_map(_world(name))
     assert 1.0 < chk.shortest_ratio <= 1.0 + 0.75 * (paper_ratio(name) - 1.0)
+
+
+def test_shortest_paths_are_skipped_on_maps_too_large_to_search() -> None:
+    world = _world("test-1")
+    assert math.isnan(check_scenario_map(world, max_cells=1000).shortest_ratio)

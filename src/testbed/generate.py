@@ -124,7 +124,7 @@ def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
             continue
         chk = check_scenario_map(world)
         if (chk.start_clearance_m >= spec.clearance_m and chk.goal_clearance_m >= spec.clearance_m
-                and chk.corridor_exists and math.isfinite(chk.shortest_ratio)
+                and chk.corridor_exists and not math.isinf(chk.shortest_ratio)
                 and (not spec.blocked or chk.straight_line_blocked(
                     world.scenario.limits.collision_threshold_m))):
             return Generated(seed=int(seed), world=world, check=chk, tries=tries)

@@ -28,7 +28,8 @@ class ScenarioCheck:
             collision threshold to obstacles, over the straight-line sum (see
             :func:`geodesic_lengths`). No controller can beat it by more than that estimate's
             error (at most 1.3% plus cell rounding), since every robot of a collision-free run
-            drives such a path; ``inf`` where some robot has none.
+            drives such a path; ``inf`` where some robot has none, NaN where the map has more
+            than ``max_cells`` cells (not computed: the graph would take gigabytes).
     """
 
     start_clearance_m: float
@@ -94,7 +95,8 @@ def geodesic_lengths(free: np.ndarray, dx: float, dy: float, sources: np.ndarray
     return out
 
 
-def check_scenario_map(world: World, samples_per_m: float = 4.0) -> ScenarioCheck:
+def check_scenario_map(world: World, samples_per_m: float = 4.0,
+                       max_cells: int = 1_000_000) -> ScenarioCheck:
     """Measure clearance, straight-line blockage and solvability of a world's scenario."""
     sc = world.scenario
     start, goal = sc.team.initial, sc.team.target
@@ -121,12 +123,15 @@ def check_scenario_map(world: World, samples_per_m: float = 4.0) -> ScenarioChec
     a = label_at(world.layout.start.x, world.layout.start.y)
     b = label_at(world.layout.goal.x, world.layout.goal.y)
     clear = dist > sc.limits.collision_threshold_m
-    shortest = geodesic_lengths(clear, tmap.dx, tmap.dy, start, goal)
     straight = float(np.linalg.norm(goal - start, axis=1).sum())
+    if clear.size <= max_cells:
+        ratio = float(geodesic_lengths(clear, tmap.dx, tmap.dy, start, goal).sum() / straight)
+    else:
+        ratio = math.nan
     return ScenarioCheck(
         start_clearance_m=float(d_start.min()),
         goal_clearance_m=float(d_goal.min()),
         straight_min_distance_m=float(d_line.min()),
         corridor_exists=bool(a != 0 and a == b),
-        shortest_ratio=float(shortest.sum() / straight),
+        shortest_ratio=ratio,
     )

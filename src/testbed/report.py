@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -55,6 +56,10 @@ def _paper_row(name: str) -> str:
 
 
 def _optimum_row(name: str, ratio: float, straight: float) -> str:
+    if not math.isfinite(ratio):  # NaN: map too large to search; inf: no collision-free path
+        path = "not computed" if math.isnan(ratio) else "none"
+        return (f"| {name} | shortest collision-free paths | - | - | {path} | "
+                + "- | " * 7 + "- |")
     return (f"| {name} | shortest collision-free paths | - | no | {ratio * straight:.2f} | "
             f"{ratio:.3f} | >= 1 | - | - | - | 0 | - | - |")
 

@@ -37,7 +37,8 @@ def _summary(label: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if r["success"]]
     low, high = success_interval(len(ok), n)
     ratios = [r["path_ratio"] for r in ok]
-    excess = [r["path_ratio"] / r["shortest_ratio"] for r in ok]
+    excess = [r["path_ratio"] / r["shortest_ratio"] for r in ok
+              if math.isfinite(r["shortest_ratio"])]
     reasons: dict[str, int] = {}
     for r in rows:
         reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
