@@ -10,8 +10,8 @@ import numpy as np
 
 from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
-from testbed.scenario import parse_scenario
-from testbed.world import World, build_world
+from testbed.scenario import ObjectSpec, parse_scenario
+from testbed.world import World, box_corners, build_world
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,8 @@ class Generated:
 
 
 def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
-    """The 2 m square's corners (robot order of the paper's tables) about a centre."""
-    corners = np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]])
+    """The default object's corners (robot order of the paper's tables) about a centre."""
+    corners = box_corners(ObjectSpec().size_m)
     c, s = math.cos(yaw), math.sin(yaw)
     pts = centre + corners @ np.array([[c, s], [-s, c]])
     return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]

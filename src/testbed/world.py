@@ -81,10 +81,16 @@ def _fit_pose(body: np.ndarray, world: np.ndarray) -> tuple[Pose2D, float]:
     return pose, float(np.max(np.linalg.norm(pose.apply(body) - world, axis=1)))
 
 
-def object_vertices(scenario: Scenario) -> np.ndarray:
-    """(4, 2) plan-view corners of the box in its own frame in [m]."""
-    hx, hy = scenario.object.size_m[0] / 2, scenario.object.size_m[1] / 2
+def box_corners(size_m: tuple[float, ...]) -> np.ndarray:
+    """(4, 2) plan-view corners of a box of the given size in its own frame in [m], in the
+    robot order of the paper's tables (front left, front right, back right, back left)."""
+    hx, hy = size_m[0] / 2, size_m[1] / 2
     return np.array([[-hx, hy], [hx, hy], [hx, -hy], [-hx, -hy]])
+
+
+def object_vertices(scenario: Scenario) -> np.ndarray:
+    """(4, 2) plan-view corners of the scenario's box in its own frame in [m]."""
+    return box_corners(scenario.object.size_m)
 
 
 def build_layout(scenario: Scenario) -> Layout:
