@@ -10,7 +10,7 @@ import numpy as np
 
 from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
-from testbed.scenario import ObjectSpec, parse_scenario
+from testbed.scenario import LimitsSpec, ObjectSpec, TraversabilitySpec, parse_scenario
 from testbed.world import World, box_corners, build_world
 
 
@@ -93,11 +93,10 @@ def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
         "terrain": {"source": "fbm", "size_m": spec.size_m, "resolution_m": spec.resolution_m,
                     "seed": int(rng.integers(0, 2**31 - 1)), "hurst": spec.hurst,
                     "relief_m": spec.relief_m, "cutoff_m": spec.cutoff_m},
-        "traversability": {"patch_half_width": 2, "max_slope_deg": 3.0},
+        "traversability": dict(TraversabilitySpec().__dict__),  # the paper's L and 3 deg
         "team": {"initial": _square(a, rng.uniform(0.0, math.pi / 2)),
                  "target": _square(b, rng.uniform(0.0, math.pi / 2))},
-        "limits": {"target_tolerance_m": 0.2, "collision_threshold_m": 1.0,
-                   "max_time_s": spec.max_time_s},
+        "limits": {**LimitsSpec().__dict__, "max_time_s": spec.max_time_s},
     }
 
 
