@@ -10,6 +10,8 @@ import pytest
 
 from testbed.controller import APFController
 from testbed.episode import StallRule, run_episode, run_episodes
+from testbed.genome import initial_population
+from testbed.gfs import GFSController
 from testbed.metrics import episode_metrics, path_lengths
 from testbed.physics.kinematic import rigid_body_velocity
 from testbed.scenario import load_scenario
@@ -73,6 +75,27 @@ def test_batch_equals_single(write_scenario, flat_doc, flat_world) -> None:  # n
     single = run_episode(other, APFController(), "mujoco")
     np.testing.assert_array_equal(both[1].robot_pos, single.robot_pos)
     assert both[1].reason == single.reason
+
+
+def test_gfs_episodes_do_not_depend_on_their_batch(write_scenario, flat_doc, flat_world) -> None:  # noqa: ANN001, E501
+    """Bitwise: an episode run in a lockstep batch equals the same episode run alone.
+
+    So training results do not depend on how a generation is split into batches (one per
+    worker, or chunk sizes), and a controller evaluated alone behaves as it did in training.
+    """
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [12.0, 12.0], "radius": 1.5, "height_m": 1.5},
+        {"shape": "disc", "center": [16.0, 17.0], "radius": 1.0, "height_m": 1.5}]
+    other = build_world(load_scenario(write_scenario(flat_doc)))
+    genomes = initial_population(4, seed=2)
+    worlds = [flat_world, other, other, flat_world]
+    batch = run_episodes(worlds, GFSController(genomes), "mujoco")
+    assert len({r.time_s for r in batch}) > 1  # the set of running episodes changes
+    for e, world in enumerate(worlds):
+        alone = run_episode(world, GFSController(genomes[e]), "mujoco")
+        assert batch[e].reason == alone.reason
+        for name in ("robot_pos", "commands", "box_quat", "obstacle_distance"):
+            np.testing.assert_array_equal(getattr(batch[e], name), getattr(alone, name))
 
 
 def test_collision(write_scenario, flat_doc) -> None:  # noqa: ANN001

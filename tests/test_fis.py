@@ -16,6 +16,7 @@ from testbed.fis import (
     MamdaniFIS,
     Variable,
     evaluate,
+    evaluate_many,
     evaluate_sampled,
     grid_antecedents,
     triangle,
@@ -199,15 +200,56 @@ def test_batched_parameters_equal_single_calls():
     assert batch.batch == 16
     x = rng.uniform(-1.0, 1.0, (16, 2))
     y, fired = evaluate(structure, batch, x)
+    # bitwise: a row's result does not depend on the other rows of its batch
     for r, fis in enumerate(fis_list):
         y1, fired1 = evaluate(structure, fis.params, x[r : r + 1])
         assert fired1[0] == fired[r]
-        np.testing.assert_allclose(y[r], y1[0], rtol=0.0, atol=1e-13)
-        np.testing.assert_allclose(fis.evaluate(x[r]), y1[0], rtol=0.0, atol=0.0)
+        np.testing.assert_array_equal(y[r], y1[0])
+        np.testing.assert_array_equal(fis.evaluate(x[r]), y1[0])
     # one input row broadcast against the whole batch
     yb, _ = evaluate(structure, batch, x[:1])
     singles = [evaluate(structure, batch.row(r), x[:1])[0][0] for r in range(16)]
-    np.testing.assert_allclose(yb, np.array(singles), rtol=0.0, atol=1e-13)
+    np.testing.assert_array_equal(yb, np.array(singles))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rows_are_bitwise_independent_of_the_rest_of_the_batch(seed):
+    """Any subset of a batch, single rows included, gives bitwise the same rows.
+
+    This is what lets lockstep training batch episodes freely: an episode's commands, and so
+    its whole trajectory, do not depend on which other episodes share its batch.
+    """
+    rng = np.random.default_rng(seed)
+    fis_list = [random_fis(rng, 2, 3, 2, 3) for _ in range(48)]
+    structure = fis_list[0].structure
+    batch = FISParams.stack([f.params for f in fis_list])
+    x = rng.uniform(-1.2, 1.2, (48, 2))
+    y, _ = evaluate(structure, batch, x)
+    for size in (1, 2, 3, 7, 20, 47):
+        rows = np.sort(rng.choice(48, size, replace=False))
+        sub = FISParams.stack([batch.row(int(r)) for r in rows])
+        np.testing.assert_array_equal(evaluate(structure, sub, x[rows])[0], y[rows])
+
+
+def test_evaluate_many_equals_separate_calls():
+    rng = np.random.default_rng(11)
+    first = random_fis(rng, 2, 3, 2, 3)
+    wide = FISStructure(  # same rules, other universes (inputs clipped differently)
+        tuple(Variable(f"w{i}", -0.5, 0.5, _names("t", 3)) for i in range(2)),
+        first.structure.outputs, grid_antecedents(2, 3))
+    p1 = FISParams.stack([random_fis(rng, 2, 3, 2, 3).params for _ in range(5)])
+    p2 = FISParams.stack([random_fis(rng, 2, 3, 2, 3).params for _ in range(3)])
+    x1, x2 = rng.uniform(-1.5, 1.5, (5, 2)), rng.uniform(-1.5, 1.5, (3, 2))
+    (y1, f1), (y2, f2) = evaluate_many((first.structure, wide), FISParams.stack([p1, p2]),
+                                       (x1, x2))
+    np.testing.assert_array_equal(y1, evaluate(first.structure, p1, x1)[0])
+    np.testing.assert_array_equal(y2, evaluate(wide, p2, x2)[0])
+    np.testing.assert_array_equal(f2, evaluate(wide, p2, x2)[1])
+    with pytest.raises(ValueError, match="stacked input rows"):
+        evaluate_many((first.structure, wide), p1, (x1, x2))
+    other = random_fis(rng, 1, 3, 2, 3).structure
+    with pytest.raises(ValueError, match="same shape and rules"):
+        evaluate_many((first.structure, other), FISParams.stack([p1, p2]), (x1, x2))
 
 
 def test_partially_batched_parameters_broadcast():

@@ -181,7 +181,7 @@ def test_same_seed_same_result_regardless_of_chunking_and_global_random() -> Non
     assert first.best_evaluation == second.best_evaluation
     assert _fitnesses(first) == _fitnesses(second)
     assert executor.chunk_sizes[0] == [6, 5, 5]
-    assert executor.chunk_sizes[1] == [6, 6]  # 16 - ceil(3.2) elites = 12 new, chunks of <= 6
+    assert executor.chunk_sizes[1] == [4, 4, 4]  # 12 new (16 - ceil(3.2) elites), 3 workers
 
 
 def test_different_seeds_differ() -> None:

@@ -131,11 +131,11 @@ def test_batched_genomes_drive_their_own_episodes() -> None:
     for e in range(3):
         single = GFSController(pop[e])
         sub = obs.subset(np.array([e]))
-        np.testing.assert_allclose(cmd[e], single(Observation(
-            **{**sub.__dict__, "episode": np.arange(1)}))[0], atol=1e-12)
-    # a subset of the episodes (the ones still running) gets the same commands
+        np.testing.assert_array_equal(cmd[e], single(Observation(
+            **{**sub.__dict__, "episode": np.arange(1)}))[0])
+    # a subset of the episodes (the ones still running) gets bitwise the same commands
     part = ctrl(obs.subset(np.array([0, 2])))
-    np.testing.assert_allclose(part, cmd[[0, 2]], atol=1e-12)
+    np.testing.assert_array_equal(part, cmd[[0, 2]])
 
 
 def test_exports_agree_with_skfuzzy_and_matlab() -> None:

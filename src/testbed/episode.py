@@ -149,21 +149,26 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
 
     sensor = Sensor(worlds)
     state = backend.reset()
+    live = np.arange(b_n)  # the episodes running at the start of this step
     for k in range(cap_t):
         t = k * dt
         tgt = goals if targets is None else targets(t, state)
-        obs: Observation = sensor.observe(state, tgt)
+        # only the running episodes are observed (the rows of the others are never read)
+        obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live)
         hist_pos[k], hist_box[k], hist_quat[k] = state.robot_pos, state.box_pos, state.box_quat
-        hist_dobs[k], hist_energy[k] = obs.obstacle_distance, state.energy_j
+        hist_dobs[k, live], hist_energy[k] = obs.obstacle_distance, state.energy_j
+        collided = np.zeros(b_n, dtype=bool)
+        collided[live] = (obs.obstacle_distance <= thr[live, None]).any(axis=1)
         # success is judged against each robot's own final target, whatever it steers to
-        err = np.linalg.norm(state.robot_pos[..., :2] - goals, axis=-1)
+        gap = state.robot_pos[..., :2] - goals
+        err = np.hypot(gap[..., 0], gap[..., 1])
         hist_dtgt[k] = err
         xy = state.robot_pos[..., :2]
         on_map = ((xy >= 0.0) & (xy <= extent[:, None, :])).all(axis=(1, 2))
         checks = (
             ("physics", state.failed),
             ("out_of_map", ~on_map),
-            ("collision", (obs.obstacle_distance <= thr[:, None]).any(axis=1)),
+            ("collision", collided),
             ("success", (err <= tol[:, None]).all(axis=1)),
         )
         for reason, hit in checks:
@@ -181,11 +186,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         rows = np.flatnonzero(active)
         cmd = np.zeros((b_n, n_r, 2))
         # only the episodes still running are controlled (and pay for it)
-        cmd[rows] = controller(obs if rows.size == b_n else obs.subset(rows))
-        cmd = np.nan_to_num(cmd, nan=0.0, posinf=0.0, neginf=0.0)
-        cmd = np.where(active[:, None, None], cap_speed(cmd, vmax[:, None]), 0.0)
+        raw = controller(obs if rows.size == live.size
+                         else obs.subset(np.searchsorted(live, rows)))
+        raw = np.where(np.isfinite(raw), raw, 0.0)  # a NaN or infinite command is no command
+        cmd[rows] = cap_speed(raw, vmax[rows, None])
         hist_cmd[k] = cmd
         state = backend.step(cmd, active)
+        live = rows
         if on_step is not None:
             on_step(k + 1, max_steps)
 

@@ -16,6 +16,9 @@ Semantics (identical for :func:`evaluate` and the sampled reference :func:`evalu
   all its possible kinks (feet, clip corners, edge/plateau and edge/edge crossings) are
   collected per row, sorted, and each linear piece is integrated in closed form.
 * Rows where no rule has a nonzero strength are reported as not fired and get ``default``.
+* Every row's result is bitwise independent of the other rows of its batch: candidates that
+  are no kink in a row are parked where they add exact zeros, and the sums run in a fixed
+  order. Lockstep episodes therefore do not depend on which episodes share their batch.
 """
 
 import itertools
@@ -215,6 +218,7 @@ class _Derived:
     terms_i: np.ndarray  # (N,) the two terms each candidate belongs to (static, rise, fall)
     terms_j: np.ndarray
     neutral: np.ndarray  # (n_out, 1, Ro) leftmost foot: where irrelevant candidates are parked
+    parked: np.ndarray  # (n_out, N, Ro) bool: candidates that cannot be a kink in that row
 
 
 @dataclass(frozen=True, eq=False)
@@ -337,8 +341,8 @@ def _derive(params: FISParams) -> _Derived:
     a, b, c = (_rows_last(params.output_mfs[..., t].swapaxes(1, 2)) for t in range(_TRI_LAST))
     out_left, out_right = b - a, c - b
     cross_rf = _cross_rise_fall(a, c, out_left, out_right)
-    ri, rj, fi, fj = _edge_pairs(a, b, c)
-    static, si, sj = _static_candidates(a, b, c)
+    ri, rj, rise_idle, fi, fj, fall_idle = _edge_pairs(a, b, c)
+    static, si, sj, static_idle = _static_candidates(a, b, c)
     return _Derived(
         in_a=in_a,
         in_c=in_c,
@@ -364,6 +368,7 @@ def _derive(params: FISParams) -> _Derived:
         terms_i=np.concatenate([si, ri, fi]),
         terms_j=np.concatenate([sj, rj, fj]),
         neutral=_readonly(a.min(axis=0)[:, None, :]),
+        parked=_per_candidate(np.concatenate([static_idle, rise_idle, fall_idle])),
     )
 
 
@@ -390,26 +395,36 @@ def _edge_pairs(a, b, c) -> tuple[np.ndarray, ...]:
     Rising edge i (on ``(a_i, b_i)``) can only meet term j where ``a_i < c_j`` and
     ``a_j < b_i``; falling edge i (on ``(b_i, c_i)``) where ``b_i < c_j`` and ``a_j < c_i``.
     The diagonal (the clip corners) is always kept.
+
+    Returns:
+        ``(ri, rj, rise_idle, fi, fj, fall_idle)``: the kept pairs, and ``(P, n_out, Ro)``
+        masks of the rows where a kept pair cannot matter (its candidate is parked there).
     """
     k = a.shape[0]
     pairs = [(i, j) for i in range(k) for j in range(k)]
-    rise = [(i, j) for i, j in pairs if i == j or np.any((a[i] < c[j]) & (a[j] < b[i]))]
-    fall = [(i, j) for i, j in pairs if i == j or np.any((b[i] < c[j]) & (a[j] < c[i]))]
-    ri, rj = (np.array(v, dtype=np.intp) for v in zip(*rise, strict=True))
-    fi, fj = (np.array(v, dtype=np.intp) for v in zip(*fall, strict=True))
-    return ri, rj, fi, fj
+    diag = np.ones_like(a[0], dtype=bool)
+    rise = {(i, j): diag if i == j else (a[i] < c[j]) & (a[j] < b[i]) for i, j in pairs}
+    fall = {(i, j): diag if i == j else (b[i] < c[j]) & (a[j] < c[i]) for i, j in pairs}
+    out = []
+    for matters in (rise, fall):
+        kept = [ij for ij in pairs if np.any(matters[ij])]
+        i, j = (np.array(v, dtype=np.intp) for v in zip(*kept, strict=True))
+        out += [i, j, ~np.stack([matters[ij] for ij in kept])]
+    return tuple(out)
 
 
-def _same_direction_crossings(foot, width, lo, hi) -> tuple[list[np.ndarray], list[tuple]]:
+def _same_direction_crossings(foot, width, lo, hi
+                              ) -> tuple[list[np.ndarray], list[tuple], list[np.ndarray]]:
     """Crossings of pairs of same-direction edges ``+-(y - foot) / width`` that matter.
 
     A crossing is kept if, in some batch row, it lies strictly inside both edges' spans
     ``(lo, hi)``; parallel edges fall back to the foot of edge i.
 
     Returns:
-        The kept crossings ``(n_out, Ro)`` and their term pairs ``(i, j)``.
+        The kept crossings ``(n_out, Ro)``, their term pairs ``(i, j)``, and the masks of the
+        rows where each lies outside (there it is parked).
     """
-    kept, pairs = [], []
+    kept, pairs, idle = [], [], []
     for i, j in zip(*np.triu_indices(foot.shape[0], k=1), strict=True):
         den = width[j] - width[i]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -418,23 +433,27 @@ def _same_direction_crossings(foot, width, lo, hi) -> tuple[list[np.ndarray], li
         if np.any(inside):
             kept.append(np.where(den != 0.0, y, foot[i]))
             pairs.append((i, j))
-    return kept, pairs
+            idle.append(~inside)
+    return kept, pairs, idle
 
 
-def _static_candidates(a, b, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _static_candidates(a, b, c) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Breakpoint candidates independent of the clip levels, clamped into the support.
 
     Returns:
-        ``(S, n_out, Ro)`` candidates and the ``(S,)`` term pair of each.
+        ``(S, n_out, Ro)`` candidates, the ``(S,)`` term pair of each, and the ``(S, n_out,
+        Ro)`` mask of the rows where a candidate is no kink (the feet always are kinks).
     """
     lo, hi = a.min(axis=0), c.max(axis=0)
-    rise, rise_pairs = _same_direction_crossings(a, b - a, a, b)
-    fall, fall_pairs = _same_direction_crossings(c, c - b, b, c)
+    rise, rise_pairs, rise_idle = _same_direction_crossings(a, b - a, a, b)
+    fall, fall_pairs, fall_idle = _same_direction_crossings(c, c - b, b, c)
     k = np.arange(a.shape[0])
     pairs = [*zip(k, k, strict=True), *zip(k, k, strict=True), *rise_pairs, *fall_pairs]
     rows = [*a, *c, *(np.clip(y, lo, hi) for y in rise + fall)]
+    feet = np.zeros((2 * a.shape[0], *a.shape[1:]), dtype=bool)
+    idle = np.concatenate([feet, *(m[None] for m in rise_idle + fall_idle)])
     ti, tj = (np.array(v, dtype=np.intp) for v in zip(*pairs, strict=True))
-    return _readonly(np.stack(rows)), ti, tj
+    return _readonly(np.stack(rows)), ti, tj, idle
 
 
 def _check_compatible(structure: FISStructure, params: FISParams) -> None:
@@ -524,11 +543,14 @@ def _candidates(d: _Derived, h: np.ndarray) -> np.ndarray:
     np.multiply(np.take(h, d.fall_j, axis=1), d.fall_right, out=blk)
     np.subtract(d.fall_c, blk, out=blk)
     np.maximum(blk, d.fall_cross, out=blk)
-    # Candidates of a term with clip level 0 are no kinks: park them on the leftmost foot so
-    # that they cannot perturb the rounding (a symmetric term alone gives exactly its peak).
+    # Candidates that are no kinks in a row (a term with clip level 0, or a pair that cannot
+    # meet in that row's triangles) are parked on the leftmost foot, where they add exact
+    # zeros: they cannot perturb the rounding (a symmetric term alone gives exactly its peak),
+    # and a row's result does not depend on which candidates other rows of the batch need.
     idle = h <= 0.0
     irrelevant = np.take(idle, d.terms_i, axis=1)
     irrelevant |= np.take(idle, d.terms_j, axis=1)
+    irrelevant |= d.parked
     cand = np.where(irrelevant, d.neutral, cand)
     by_row = np.ascontiguousarray(cand.swapaxes(1, 2))
     by_row.sort(axis=-1)
@@ -558,6 +580,23 @@ def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
     return acc
 
 
+def _sum_over_candidates(mu: np.ndarray, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(sum_n mu, sum_n mu * mid)`` of ``(n_out, N, R)`` arrays, summed in candidate order.
+
+    Every row's sums are bitwise the same whatever the other rows: with two or more rows,
+    NumPy reduces the non-contiguous candidate axis one candidate at a time, elementwise over
+    the rows; a single row would be reduced pairwise instead, so it is summed by hand in the
+    same order (`tests/test_fis.py` checks both).
+    """
+    if mu.shape[-1] >= 2:
+        return mu.sum(axis=1), np.einsum("onr,onr->or", mu, mid)
+    area, moment = mu[:, 0].copy(), mu[:, 0] * mid[:, 0]
+    for i in range(1, mu.shape[1]):
+        area += mu[:, i]
+        moment += mu[:, i] * mid[:, i]
+    return area, moment
+
+
 def _centroid(d: _Derived, h: np.ndarray) -> np.ndarray:
     """Exact centroid ``(n_out, R)`` of the aggregated output (garbage where all h == 0)."""
     cand = _candidates(d, h)
@@ -568,8 +607,7 @@ def _centroid(d: _Derived, h: np.ndarray) -> np.ndarray:
     mu *= span
     mid = np.add(cand[:, :-2], cand[:, 2:], out=span)
     mid += y
-    twice_area = mu.sum(axis=1)
-    six_moment = np.einsum("onr,onr->or", mu, mid)
+    twice_area, six_moment = _sum_over_candidates(mu, mid)
     return six_moment / (3.0 * np.where(twice_area > 0.0, twice_area, 1.0))
 
 
@@ -607,8 +645,55 @@ def evaluate(
         ValueError: On shape mismatches between structure, params, x and default.
     """
     _check_compatible(structure, params)
+    return _evaluate_prepared(structure, params, _prepare_x(structure, x), default)
+
+
+def evaluate_many(
+    structures: Sequence[FISStructure],
+    params: FISParams,
+    xs: Sequence[np.ndarray],
+    default: np.ndarray | float = 0.0,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Evaluate FISs of several structures that differ only in their universes, in one batch.
+
+    One call instead of one per structure: the fixed cost of a call is paid once. Each
+    structure's inputs are clipped into its own universes, so every result is bitwise the
+    one :func:`evaluate` gives for that structure alone.
+
+    Args:
+        structures: Structures with the same antecedents and numbers of inputs, outputs and
+            terms (their variables' names and bounds may differ).
+        params: The stacked parameters (see :meth:`FISParams.stack`): ``len(xs[0])`` rows for
+            the first structure, then ``len(xs[1])`` for the second, and so on.
+        xs: ``(R_i, n_inputs)`` inputs of each structure.
+        default: Output used where no rule fires.
+
+    Returns:
+        ``(y, fired)`` of each structure, as :func:`evaluate` returns them.
+
+    Raises:
+        ValueError: For incompatible structures or mismatched shapes.
+    """
+    first = structures[0]
+    for other in structures[1:]:
+        if (other.n_inputs, other.n_outputs, other.n_terms_in, other.n_terms_out) != (
+                first.n_inputs, first.n_outputs, first.n_terms_in, first.n_terms_out
+        ) or not np.array_equal(other.antecedents, first.antecedents):
+            raise ValueError("evaluate_many needs structures with the same shape and rules")
+    _check_compatible(first, params)
+    parts = [_prepare_x(st, x) for st, x in zip(structures, xs, strict=True)]
+    sizes = [p.shape[1] for p in parts]
+    if params.batch != sum(sizes):
+        raise ValueError(f"params batch {params.batch} != {sum(sizes)} stacked input rows")
+    y, fired = _evaluate_prepared(first, params, np.concatenate(parts, axis=1), default)
+    cuts = np.cumsum(sizes)[:-1]
+    return list(zip(np.split(y, cuts), np.split(fired, cuts), strict=True))
+
+
+def _evaluate_prepared(structure: FISStructure, params: FISParams, xt: np.ndarray,
+                       default: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """`evaluate` on inputs already clipped and transposed by `_prepare_x`."""
     default_row = _default_row(structure, default)
-    xt = _prepare_x(structure, x)
     try:
         rows = np.broadcast_shapes((xt.shape[1],), (params.batch,))[0]
     except ValueError:

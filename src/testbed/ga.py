@@ -82,10 +82,13 @@ class GAConfig:
         seed: Seed of Python's ``random`` stream (used by DEAP) and of the NumPy generator
             (initial population and mutation directions) (>= 0).
         chunk_size: Largest number of genomes evaluated together in one call of ``evaluate``
-            (>= 1). The genomes to evaluate are split into ``ceil(n / chunk_size)`` contiguous,
-            nearly equal chunks whatever the executor, so that batched evaluations (episodes
-            stepped in lockstep, whose floating point can depend on the batch) see the same
-            chunks on every executor and the same seed gives the same result everywhere.
+            (>= 1); it bounds a worker's memory. The genomes to evaluate are split into
+            ``max(ceil(n / chunk_size), executor.n_workers)`` contiguous, nearly equal chunks
+            (at most n): one chunk per worker, so a serial run steps all of a generation's
+            episodes in one lockstep batch and pays the per-step Python cost once. The
+            result does not depend on the chunking as long as ``evaluate`` gives each genome
+            the same value in any chunk, which the training objective does bitwise (its
+            episodes do not depend on the rest of their batch; see `testbed.episode`).
     """
 
     population: int = 64
@@ -101,7 +104,7 @@ class GAConfig:
     step_increase: float = 2.0
     step_decrease: float = 0.5
     seed: int = 0
-    chunk_size: int = 32
+    chunk_size: int = 128
 
     def __post_init__(self) -> None:
         def need(ok: bool, message: str) -> None:
@@ -337,11 +340,11 @@ def _improves(new: float, best: float) -> bool:
 
 def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor,
               chunk_size: int) -> list[Evaluation]:
-    """Evaluate rows of ``genomes`` in contiguous chunks of at most chunk_size, in order."""
+    """Evaluate rows of ``genomes`` in contiguous chunks, one per worker at least, in order."""
     n = len(genomes)
     if n == 0:
         return []
-    n_chunks = max(1, math.ceil(n / chunk_size))
+    n_chunks = min(n, max(1, math.ceil(n / chunk_size), int(getattr(executor, "n_workers", 1))))
     chunks = [chunk.copy() for chunk in np.array_split(genomes, n_chunks)]
     results = executor.map_chunks(evaluate, chunks)
     if len(results) != len(chunks):
@@ -550,7 +553,8 @@ def run_ga(
 
     Each generation: the ``config.n_elite`` best individuals survive unchanged with their
     cached evaluations; the rest are bred (see :class:`GAConfig`) and only they are evaluated,
-    split into ``ceil(n_new / config.chunk_size)`` contiguous chunks passed to
+    split into ``max(ceil(n_new / config.chunk_size), executor.n_workers)`` contiguous chunks
+    passed to
     ``executor.map_chunks(evaluate, chunks)``. After a generation that improved the best
     fitness the mutation step is multiplied by ``step_increase``, otherwise by
     ``step_decrease``, within ``[min_step, max_step]``. The run stops after

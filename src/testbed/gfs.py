@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from testbed.errors import ControllerFileError
-from testbed.fis import FISParams, evaluate
+from testbed.fis import FISParams, evaluate_many
 from testbed.genome import N_GENES, DecodedGenomes, Universes, decode, structures
 from testbed.sensing import Observation
 
@@ -37,10 +37,14 @@ def _take(p: FISParams, rows: np.ndarray) -> FISParams:
                                          p.weights)))
 
 
+def _broadcast_rows(p: FISParams, rows: int) -> FISParams:
+    """One parameter row shared by `rows` rows."""
+    return FISParams(*(np.broadcast_to(a, (rows, *a.shape[1:]))
+                       for a in (p.input_mfs, p.output_mfs, p.consequents, p.weights)))
+
+
 def _repeat_rows(p: FISParams, n: int) -> FISParams:
     """Each of the E parameter rows repeated n times (E*n rows: episode-major, then robot)."""
-    if p.batch == 1:
-        return p
     return FISParams(*(np.repeat(a, n, axis=0)
                        for a in (p.input_mfs, p.output_mfs, p.consequents, p.weights)))
 
@@ -70,32 +74,42 @@ class GFSController:
         """The FIS parameters of every genome."""
         return self._decoded  # type: ignore[attr-defined]
 
-    def _row_params(self, episodes: np.ndarray, n: int) -> tuple[FISParams, FISParams]:
-        """Per-robot parameters of the given episodes (cached for the last set of episodes)."""
-        e = self.genomes.shape[0]
-        if e == 1:
-            return self.decoded.target, self.decoded.obstacle
+    def _row_params(self, episodes: np.ndarray, n: int) -> FISParams:
+        """Stacked per-robot parameters of the given episodes: FIS1 rows, then FIS2 rows.
+
+        Cached for the last set of episodes (it changes only when an episode ends).
+        """
         key = (episodes.tobytes(), n)
         cache: dict = self._rows  # type: ignore[attr-defined]
         if key not in cache:
-            if episodes.size and episodes.max() >= e:
-                raise ValueError(f"{e} genomes cannot drive episode {int(episodes.max())}")
+            e = self.genomes.shape[0]
+            rows = episodes.size * n
+            if e == 1:
+                parts = (self.decoded.target, self.decoded.obstacle)
+                stacked = FISParams.stack([_broadcast_rows(p, rows) for p in parts])
+            else:
+                if episodes.size and episodes.max() >= e:
+                    raise ValueError(f"{e} genomes cannot drive episode {int(episodes.max())}")
+                stacked = FISParams.stack([
+                    _repeat_rows(_take(self.decoded.target, episodes), n),
+                    _repeat_rows(_take(self.decoded.obstacle, episodes), n)])
             cache.clear()
-            cache[key] = (_repeat_rows(_take(self.decoded.target, episodes), n),
-                          _repeat_rows(_take(self.decoded.obstacle, episodes), n))
+            cache[key] = stacked
         return cache[key]
 
     def fis_outputs(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        """Raw FIS outputs (B*N, 2) each: (v_t, beta_t) and (v_o, beta_o)."""
+        """Raw FIS outputs (B*N, 2) each: (v_t, beta_t) and (v_o, beta_o).
+
+        Both FISs of every robot are evaluated in one batched call.
+        """
         _, n = obs.target_distance.shape
-        p1, p2 = self._row_params(obs.episode, n)
         s1, s2 = self._structures  # type: ignore[attr-defined]
         x1 = np.stack([obs.target_distance.ravel(), np.abs(obs.target_angle).ravel()], axis=1)
         d_o = np.where(np.isfinite(obs.obstacle_distance), obs.obstacle_distance,
                        s2.inputs[0].hi).ravel()
         x2 = np.stack([d_o, np.abs(obs.obstacle_angle).ravel()], axis=1)
-        y1, _ = evaluate(s1, p1, x1, default=0.0)
-        y2, _ = evaluate(s2, p2, x2, default=0.0)
+        (y1, _), (y2, _) = evaluate_many((s1, s2), self._row_params(obs.episode, n),
+                                         (x1, x2), default=0.0)
         return y1, y2
 
     def __call__(self, obs: Observation) -> np.ndarray:

@@ -13,6 +13,26 @@ def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
     return mats.reshape(*quat.shape[:-1], 3, 3)
 
 
+def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Rotate (..., 3) vectors by (..., 4) unit quaternions (broadcast), in closed form.
+
+    ``v + 2 w (u x v) + 2 u x (u x v)`` with ``q = (w, u)``: a few array operations, for the
+    per-step state read-out; `quat_to_matrix` (scipy) is its reference in the tests.
+    """
+    w = quat[..., :1]
+    u = quat[..., 1:]
+    t = cross(u, vec)
+    t += t  # 2 (u x v)
+    return vec + w * t + cross(u, t)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) x (..., 3) cross products (broadcast); `numpy.cross` without its overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def matrix_to_quat(mat: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices -> (..., 4) scalar-first quaternions."""
     flat = mat.reshape(-1, 3, 3)

@@ -74,24 +74,33 @@ class Sensor:
         self.nearest = NearestObstacleBatch([w.nearest for w in self.worlds])
         self.heading: np.ndarray | None = None
 
-    def observe(self, state: TeamState, targets: np.ndarray) -> Observation:
+    def observe(self, state: TeamState, targets: np.ndarray,
+                rows: np.ndarray | None = None) -> Observation:
         """Inputs of every robot from its own state.
 
         Args:
-            state: The team state.
+            state: The team state of the whole batch.
             targets: (B, N, 2) each robot's current target point in [m].
+            rows: Optional sorted episode indices to observe (the episodes still running);
+                the observation then covers only them (``episode`` says which), and only
+                their headings are updated. Each row's values are the same either way.
         """
         pos = state.robot_pos[..., :2]
         vel = state.robot_vel
+        if self.heading is None:
+            tvec0 = targets - pos
+            self.heading = np.arctan2(tvec0[..., 1], tvec0[..., 0])
+        if rows is None:
+            rows = np.arange(pos.shape[0])
+        else:
+            pos, vel, targets = pos[rows], vel[rows], targets[rows]
         tvec = targets - pos
         speed = np.hypot(vel[..., 0], vel[..., 1])
         moving_heading = np.arctan2(vel[..., 1], vel[..., 0])
-        if self.heading is None:
-            self.heading = np.arctan2(tvec[..., 1], tvec[..., 0])
-        self.heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading)
-        obs_pos, obs_dist = self.nearest.query(pos)
+        heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading[rows])
+        self.heading[rows] = heading
+        obs_pos, obs_dist = self.nearest.query(pos, rows)
         ovec = np.where(np.isfinite(obs_pos), obs_pos - pos, 0.0)
-        heading = self.heading
         return Observation(
             position=pos,
             velocity=vel,
@@ -102,5 +111,5 @@ class Sensor:
             obstacle=obs_pos,
             obstacle_distance=obs_dist,
             obstacle_angle=relative_angle(heading, ovec),
-            episode=np.arange(pos.shape[0]),
+            episode=rows,
         )

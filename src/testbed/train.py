@@ -186,9 +186,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stall", type=int, default=None,
                    help="stop after this many generations without improvement (default 20)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--chunk-size", type=int, default=32,
-                   help="genomes per lockstep batch (fixed, so results do not depend on the "
-                        "executor; default 32)")
+    p.add_argument("--chunk-size", type=int, default=GAConfig.chunk_size,
+                   help="most genomes per lockstep batch (memory bound; a generation is split "
+                        "into at least one batch per worker; results do not depend on it; "
+                        f"default {GAConfig.chunk_size})")
     p.add_argument("--init", choices=("expert", "random"), default="expert",
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")

@@ -248,28 +248,36 @@ class NearestObstacleBatch:
         self._dy = np.array([m.dy for m in maps])[:, None]
         self._none = ~np.array([m.has_obstacles for m in maps])
 
-    def query(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest obstacles of (B, N, 2) points in [m]: ((B, N, 2) positions, (B, N))."""
-        nx, ny = self._nx, self._ny
-        fx = np.clip(xy[..., 0] / self._dx, 0.0, nx - 1.0)
-        fy = np.clip(xy[..., 1] / self._dy, 0.0, ny - 1.0)
+    def query(self, xy: np.ndarray, maps: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest obstacles of (B, N, 2) points in [m]: ((B, N, 2) positions, (B, N)).
+
+        Args:
+            xy: The points; row b is looked up in map b, or in map ``maps[b]`` if given.
+            maps: Optional (B,) map indices (e.g. the episodes still running).
+        """
+        pick = slice(None) if maps is None else maps
+        nx, ny, none = self._nx[pick], self._ny[pick], self._none[pick]
+        fx = np.clip(xy[..., 0] / self._dx[pick], 0.0, nx - 1.0)
+        fy = np.clip(xy[..., 1] / self._dy[pick], 0.0, ny - 1.0)
         c0 = fx.astype(np.intp)
         r0 = fy.astype(np.intp)
         c1 = np.minimum(c0 + 1, nx - 1)
         r1 = np.minimum(r0 + 1, ny - 1)
-        row0, row1 = self._base + r0 * nx, self._base + r1 * nx
+        base = self._base[pick]
+        row0, row1 = base + r0 * nx, base + r1 * nx
         flat = np.stack([row0 + c0, row0 + c1, row1 + c0, row1 + c1], axis=-1)
-        if self._none.any():
-            flat[self._none] = 0
-        ox = self._ox[flat]
-        oy = self._oy[flat]
-        d2 = (ox - xy[..., 0:1]) ** 2 + (oy - xy[..., 1:2]) ** 2
-        best = d2.argmin(axis=-1)[..., None]
-        bx = np.take_along_axis(ox, best, -1)[..., 0]
-        by = np.take_along_axis(oy, best, -1)[..., 0]
-        dist = np.sqrt(np.take_along_axis(d2, best, -1)[..., 0])
+        if none.any():
+            flat[none] = 0
+        ex = self._ox[flat] - xy[..., 0:1]
+        ey = self._oy[flat] - xy[..., 1:2]
+        d2 = ex * ex + ey * ey
+        best = d2.argmin(axis=-1)
+        nearest = flat.reshape(-1, 4)[np.arange(best.size), best.ravel()].reshape(best.shape)
+        bx, by = self._ox[nearest], self._oy[nearest]
+        dist = np.sqrt(d2.min(axis=-1))
         pos = np.stack([bx, by], axis=-1)
-        if self._none.any():
-            pos[self._none] = np.nan
-            dist[self._none] = np.inf
+        if none.any():
+            pos[none] = np.nan
+            dist[none] = np.inf
         return pos, dist

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from testbed.physics.base import TeamState, team_size
-from testbed.rotations import quat_to_matrix
+from testbed.rotations import cross, rotate
 from testbed.world import World
 
 STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for benchmarks
@@ -43,12 +43,19 @@ class MujocoBackend:
         self.exact_energy = exact_energy
         self.models = [w.model for w in worlds]
         self.datas = [mujoco.MjData(m) for m in self.models]
-        self._qpos_adr = [w.ids.box_qpos for w in worlds]
-        self._qvel_adr = [w.ids.box_qvel for w in worlds]
+        n_act = 2 * self.n_robots
         for w in worlds:
-            expected = np.arange(2 * self.n_robots).reshape(self.n_robots, 2)
+            expected = np.arange(n_act).reshape(self.n_robots, 2)
             if not np.array_equal(w.ids.actuators, expected):
                 raise RuntimeError("actuators are not ordered robot by robot, x then y")
+        # Views into each MjData's buffers (they live as long as the data), made once: the
+        # per-step loop then pays no attribute look-ups.
+        self._views = [
+            (m, d, d.ctrl[:n_act], d.actuator_force[:n_act], d.actuator_velocity[:n_act],
+             d.warning.number,
+             d.qpos[w.ids.box_qpos:w.ids.box_qpos + 7], d.qvel[w.ids.box_qvel:w.ids.box_qvel + 6])
+            for m, d, w in zip(self.models, self.datas, worlds, strict=True)
+        ]
         offsets = np.zeros((self.n_episodes, self.n_robots, 3))
         for b, w in enumerate(worlds):
             offsets[b, :, :2] = w.layout.offsets
@@ -58,6 +65,11 @@ class MujocoBackend:
         self._qvel = np.zeros((self.n_episodes, 6))
         self._failed = np.zeros(self.n_episodes, dtype=bool)
         self._energy = np.zeros(self.n_episodes)
+        self._robot_pos = np.zeros((self.n_episodes, self.n_robots, 3))
+        self._robot_vel = np.zeros((self.n_episodes, self.n_robots, 2))
+        self._force = np.zeros((self.n_episodes, n_act))
+        self._velocity = np.zeros_like(self._force)
+        self._warnings = np.zeros((self.n_episodes, len(self.datas[0].warning)), dtype=int)
 
     def reset(self) -> TeamState:
         """Spawn each team at its start pose and let it settle under zero commands."""
@@ -71,57 +83,72 @@ class MujocoBackend:
             d.time = 0.0
             self._failed[b] = bool(d.warning.number.any())
         self._energy[:] = 0.0
-        self._read(np.ones(self.n_episodes, dtype=bool))
-        return self._state()
+        every = list(range(self.n_episodes))
+        self._read(every)
+        return self._state(every)
 
     def step(self, commands: np.ndarray, active: np.ndarray) -> TeamState:
         """Advance the active episodes by one control period under (B, N, 2) commands."""
-        n_act = 2 * self.n_robots
         dt = self.control_dt
-        sub_dt = dt / self.substeps
-        for b in np.flatnonzero(active):
-            m, d = self.models[b], self.datas[b]
-            d.ctrl[:n_act] = commands[b].ravel()
-            if self.exact_energy:
-                work = 0.0
-                for _ in range(self.substeps):
-                    mujoco.mj_step(m, d)
-                    p = d.actuator_force * d.actuator_velocity
-                    work += float(p[p > 0].sum()) * sub_dt
-                self._energy[b] += work
-            else:
-                t0 = time.perf_counter()
+        flat = commands.reshape(self.n_episodes, -1)
+        rows = np.flatnonzero(active).tolist()
+        if self.exact_energy:
+            self._step_exact(flat, rows)
+        else:
+            force, velocity, warnings = self._force, self._velocity, self._warnings
+            timer = time.perf_counter
+            spent = 0.0
+            for b in rows:
+                m, d, ctrl, f, v, w, _, _ = self._views[b]
+                ctrl[:] = flat[b]
+                t0 = timer()
                 mujoco.mj_step(m, d, self.substeps)
-                STEP_TIMER["seconds"] += time.perf_counter() - t0
-                STEP_TIMER["calls"] += 1
-                p = d.actuator_force * d.actuator_velocity
-                self._energy[b] += float(p[p > 0].sum()) * dt
-            if d.warning.number.any():
-                self._failed[b] = True
-        self._read(active)
-        return self._state()
+                spent += timer() - t0
+                force[b], velocity[b], warnings[b] = f, v, w
+            STEP_TIMER["seconds"] += spent
+            STEP_TIMER["calls"] += len(rows)
+            power = force[rows] * velocity[rows]
+            self._energy[rows] += np.where(power > 0.0, power, 0.0).sum(axis=1) * dt
+        self._failed[rows] |= self._warnings[rows].any(axis=1)
+        self._read(rows)
+        return self._state(rows)
 
-    def _read(self, active: np.ndarray) -> None:
-        for b in np.flatnonzero(active):
-            d = self.datas[b]
-            qa, va = self._qpos_adr[b], self._qvel_adr[b]
-            self._qpos[b] = d.qpos[qa:qa + 7]
-            self._qvel[b] = d.qvel[va:va + 6]
-        bad = ~(np.isfinite(self._qpos).all(axis=1) & np.isfinite(self._qvel).all(axis=1))
+    def _step_exact(self, flat: np.ndarray, rows: list[int]) -> None:
+        """One control period with the actuator work integrated every physics step."""
+        sub_dt = self.control_dt / self.substeps
+        for b in rows:
+            m, d, ctrl, force, velocity, warnings, _, _ = self._views[b]
+            ctrl[:] = flat[b]
+            work = 0.0
+            for _ in range(self.substeps):
+                mujoco.mj_step(m, d)
+                p = force * velocity
+                work += float(p[p > 0].sum()) * sub_dt
+            self._energy[b] += work
+            self._warnings[b] = warnings
+
+    def _read(self, rows: list[int]) -> None:
+        qpos, qvel, views = self._qpos, self._qvel, self._views
+        for b in rows:
+            view = views[b]
+            qpos[b] = view[6]
+            qvel[b] = view[7]
+        bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
         self._failed |= bad
 
-    def _state(self) -> TeamState:
-        pos = self._qpos[:, :3]
-        quat = self._qpos[:, 3:7]
-        rot = quat_to_matrix(quat)  # (B, 3, 3)
-        r_world = np.einsum("bij,bnj->bni", rot, self._offsets)
-        omega = np.einsum("bij,bj->bi", rot, self._qvel[:, 3:6])  # body -> world frame
-        vel = self._qvel[:, None, :3] + np.cross(omega[:, None, :], r_world)
+    def _state(self, rows: list[int]) -> TeamState:
+        """The state of every episode; the robots of ``rows`` (those just stepped) recomputed."""
+        qpos, qvel = self._qpos[rows], self._qvel[rows]
+        quat = qpos[:, 3:7]
+        r_world = rotate(quat[:, None, :], self._offsets[rows])
+        omega = rotate(quat, qvel[:, 3:6])  # body -> world frame
+        self._robot_pos[rows] = qpos[:, None, :3] + r_world
+        self._robot_vel[rows] = (qvel[:, None, :3] + cross(omega[:, None, :], r_world))[..., :2]
         return TeamState(
-            robot_pos=pos[:, None, :] + r_world,
-            robot_vel=vel[..., :2].copy(),
-            box_pos=pos.copy(),
-            box_quat=quat.copy(),
+            robot_pos=self._robot_pos.copy(),
+            robot_vel=self._robot_vel.copy(),
+            box_pos=self._qpos[:, :3].copy(),
+            box_quat=self._qpos[:, 3:7].copy(),
             failed=self._failed.copy(),
             energy_j=self._energy.copy(),
         )
