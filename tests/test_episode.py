@@ -13,6 +13,7 @@ from testbed.episode import StallRule, run_episode, run_episodes
 from testbed.genome import initial_population
 from testbed.gfs import GFSController
 from testbed.metrics import episode_metrics, path_lengths
+from testbed.physics import mujoco as mj_backend
 from testbed.physics.kinematic import rigid_body_velocity
 from testbed.scenario import load_scenario
 from testbed.sensing import relative_angle
@@ -61,10 +62,21 @@ def test_backends_agree_on_flat_ground(flat_world) -> None:  # noqa: ANN001
 
 
 def test_same_inputs_same_result(flat_world) -> None:  # noqa: ANN001
+    """Bitwise repeatable; the second run reuses the first one's MjData (reset)."""
     a = run_episode(flat_world, APFController(), "mujoco")
+    spare = mj_backend._SPARE.get(flat_world)
+    assert spare and len(spare) == 1
     b = run_episode(flat_world, APFController(), "mujoco")
     np.testing.assert_array_equal(a.robot_pos, b.robot_pos)
     np.testing.assert_array_equal(a.box_quat, b.box_quat)
+    np.testing.assert_array_equal(a.energy_j, b.energy_j)
+
+
+def test_energy_can_be_skipped(flat_world) -> None:  # noqa: ANN001
+    with_energy = run_episode(flat_world, APFController(), "mujoco")
+    without = run_episode(flat_world, APFController(), "mujoco", energy=False)
+    assert np.isnan(without.energy_j).all() and with_energy.energy_j[-1] > 0
+    np.testing.assert_array_equal(with_energy.robot_pos, without.robot_pos)
 
 
 def test_batch_equals_single(write_scenario, flat_doc, flat_world) -> None:  # noqa: ANN001

@@ -97,7 +97,7 @@ def _static_targets(worlds: Sequence[World]) -> np.ndarray:
 
 def run_episodes(worlds: Sequence[World], controller: Controller, physics: str = "mujoco",
                  *, targets: TargetSource | None = None, stall: StallRule | None = None,
-                 exact_energy: bool = False,
+                 exact_energy: bool = False, energy: bool = True,
                  on_step: Callable[[int, int], None] | None = None) -> list[EpisodeResult]:
     """Run one episode per world in lockstep with one controller call per control step.
 
@@ -118,12 +118,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             robot's own fixed target.
         stall: Optional stall rule.
         exact_energy: Integrate actuator work every physics step (MuJoCo).
+        energy: False skips the actuator work (MuJoCo; ``energy_j`` is then NaN).
         on_step: Progress callback (step, max_steps).
 
     Returns:
         One result per world, in order.
     """
-    backend = make_backend(physics, worlds, exact_energy=exact_energy)
+    backend = make_backend(physics, worlds, exact_energy=exact_energy, energy=energy)
     b_n, n_r = backend.n_episodes, backend.n_robots
     dt = backend.control_dt
     max_time = np.array([w.scenario.limits.max_time_s for w in worlds])
@@ -196,6 +197,9 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         if on_step is not None:
             on_step(k + 1, max_steps)
 
+    release = getattr(backend, "release", None)
+    if release is not None:
+        release()
     results = []
     for b, w in enumerate(worlds):
         e = int(end_step[b]) + 1

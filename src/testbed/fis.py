@@ -21,6 +21,7 @@ Semantics (identical for :func:`evaluate` and the sampled reference :func:`evalu
   order. Lockstep episodes therefore do not depend on which episodes share their batch.
 """
 
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -676,18 +677,23 @@ def evaluate_many(
     """
     first = structures[0]
     for other in structures[1:]:
-        if (other.n_inputs, other.n_outputs, other.n_terms_in, other.n_terms_out) != (
-                first.n_inputs, first.n_outputs, first.n_terms_in, first.n_terms_out
-        ) or not np.array_equal(other.antecedents, first.antecedents):
+        if not _same_rules(first, other):
             raise ValueError("evaluate_many needs structures with the same shape and rules")
     _check_compatible(first, params)
     parts = [_prepare_x(st, x) for st, x in zip(structures, xs, strict=True)]
-    sizes = [p.shape[1] for p in parts]
-    if params.batch != sum(sizes):
-        raise ValueError(f"params batch {params.batch} != {sum(sizes)} stacked input rows")
+    ends = np.cumsum([p.shape[1] for p in parts]).tolist()
+    if params.batch != ends[-1]:
+        raise ValueError(f"params batch {params.batch} != {ends[-1]} stacked input rows")
     y, fired = _evaluate_prepared(first, params, np.concatenate(parts, axis=1), default)
-    cuts = np.cumsum(sizes)[:-1]
-    return list(zip(np.split(y, cuts), np.split(fired, cuts), strict=True))
+    return [(y[a:b], fired[a:b]) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+
+
+@functools.lru_cache(maxsize=64)
+def _same_rules(a: FISStructure, b: FISStructure) -> bool:
+    """Whether two structures have the same numbers of variables and terms, and rules."""
+    shape = ("n_inputs", "n_outputs", "n_terms_in", "n_terms_out")
+    return (all(getattr(a, k) == getattr(b, k) for k in shape)
+            and np.array_equal(a.antecedents, b.antecedents))
 
 
 def _evaluate_prepared(structure: FISStructure, params: FISParams, xt: np.ndarray,

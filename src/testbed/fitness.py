@@ -114,7 +114,8 @@ class TrainingObjective:
         g = np.atleast_2d(genomes)
         batch_worlds = [w for _ in range(g.shape[0]) for w in worlds]
         ctrl = GFSController(np.repeat(g, len(worlds), axis=0), self.universes)
-        return batch_worlds, run_episodes(batch_worlds, ctrl, self.physics, stall=self.stall)
+        return batch_worlds, run_episodes(batch_worlds, ctrl, self.physics, stall=self.stall,
+                                          energy=bool(self.penalties.energy_per_kj))
 
     def __call__(self, genomes: np.ndarray) -> list[Evaluation]:
         """One Evaluation per genome: fitness = sum of the terms over the scenarios."""

@@ -10,7 +10,8 @@ from testbed.world import World
 BACKENDS = ("mujoco", "kinematic")
 
 
-def make_backend(name: str, worlds: Sequence[World], exact_energy: bool = False) -> Backend:
+def make_backend(name: str, worlds: Sequence[World], exact_energy: bool = False,
+                 energy: bool = True) -> Backend:
     """Create a backend stepping one episode per world, in lockstep.
 
     Args:
@@ -18,6 +19,7 @@ def make_backend(name: str, worlds: Sequence[World], exact_energy: bool = False)
         worlds: One world per episode; all with the same team size.
         exact_energy: MuJoCo only: accumulate actuator work every physics step instead of
             once per control step (slower, exact).
+        energy: MuJoCo only: False skips the actuator work (reported as NaN).
 
     Raises:
         ValueError: For an unknown backend name.
@@ -25,7 +27,7 @@ def make_backend(name: str, worlds: Sequence[World], exact_energy: bool = False)
     if name == "mujoco":
         from testbed.physics.mujoco import MujocoBackend
 
-        return MujocoBackend(worlds, exact_energy=exact_energy)
+        return MujocoBackend(worlds, exact_energy=exact_energy, energy=energy)
     if name == "kinematic":
         from testbed.physics.kinematic import KinematicBackend
 

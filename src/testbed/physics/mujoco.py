@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import weakref
 from collections.abc import Sequence
 
 import mujoco
@@ -14,6 +15,15 @@ from testbed.world import World
 
 STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for benchmarks
 
+# MjData of finished batches, per world, for reuse (`reset` puts every field back to the
+# keyframe, so a reused MjData behaves exactly like a new one); dropped with the world.
+_SPARE: weakref.WeakKeyDictionary[World, list[mujoco.MjData]] = weakref.WeakKeyDictionary()
+
+
+def _take_data(world: World) -> mujoco.MjData:
+    spare = _SPARE.get(world)
+    return spare.pop() if spare else mujoco.MjData(world.model)
+
 
 class MujocoBackend:
     """B MuJoCo simulations of the transport world, one control period per `step`.
@@ -24,12 +34,14 @@ class MujocoBackend:
 
     Energy is the positive work of the velocity actuators, sum over actuators of
     ``max(0, force * velocity)``: integrated every physics step with ``exact_energy``, or
-    sampled once per control step otherwise (cheaper; used in training).
+    sampled once per control step otherwise (cheaper), or not at all with ``energy=False``
+    (NaN; training skips it when the fitness has no energy term).
     """
 
     name = "mujoco"
 
-    def __init__(self, worlds: Sequence[World], exact_energy: bool = False) -> None:
+    def __init__(self, worlds: Sequence[World], exact_energy: bool = False,
+                 energy: bool = True) -> None:
         self.n_robots = team_size(worlds)
         self.worlds = list(worlds)
         self.n_episodes = len(worlds)
@@ -41,8 +53,9 @@ class MujocoBackend:
         self.substeps = sim.substeps
         self.settle_steps = int(round(sim.settle_s / sim.timestep_s))
         self.exact_energy = exact_energy
+        self.energy = energy or exact_energy
         self.models = [w.model for w in worlds]
-        self.datas = [mujoco.MjData(m) for m in self.models]
+        self.datas = [_take_data(w) for w in worlds]
         n_act = 2 * self.n_robots
         for w in worlds:
             expected = np.arange(n_act).reshape(self.n_robots, 2)
@@ -82,10 +95,16 @@ class MujocoBackend:
                 STEP_TIMER["seconds"] += time.perf_counter() - t0
             d.time = 0.0
             self._failed[b] = bool(d.warning.number.any())
-        self._energy[:] = 0.0
+        self._energy[:] = 0.0 if self.energy else np.nan
         every = list(range(self.n_episodes))
         self._read(every)
         return self._state(every)
+
+    def release(self) -> None:
+        """Hand the MjData back for reuse by later batches on the same worlds (end of use)."""
+        for w, d in zip(self.worlds, self.datas, strict=True):
+            _SPARE.setdefault(w, []).append(d)
+        self.datas, self._views = [], []
 
     def step(self, commands: np.ndarray, active: np.ndarray) -> TeamState:
         """Advance the active episodes by one control period under (B, N, 2) commands."""
@@ -104,11 +123,14 @@ class MujocoBackend:
                 t0 = timer()
                 mujoco.mj_step(m, d, self.substeps)
                 spent += timer() - t0
-                force[b], velocity[b], warnings[b] = f, v, w
+                warnings[b] = w
+                if self.energy:
+                    force[b], velocity[b] = f, v
             STEP_TIMER["seconds"] += spent
             STEP_TIMER["calls"] += len(rows)
-            power = force[rows] * velocity[rows]
-            self._energy[rows] += np.where(power > 0.0, power, 0.0).sum(axis=1) * dt
+            if self.energy:
+                power = force[rows] * velocity[rows]
+                self._energy[rows] += np.where(power > 0.0, power, 0.0).sum(axis=1) * dt
         self._failed[rows] |= self._warnings[rows].any(axis=1)
         self._read(rows)
         return self._state(rows)
