@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from testbed.rotations import cross, quat_to_matrix, rotate
+from testbed.rotations import cross, rotate
 
 
 def test_rotate_matches_scipy() -> None:
@@ -17,8 +17,9 @@ def test_rotate_matches_scipy() -> None:
     np.testing.assert_allclose(rotate(quat, vec), expected, rtol=0.0, atol=1e-14)
     # broadcasting: one quaternion per episode, several vectors (robots) each
     many = rng.normal(size=(500, 4, 3))
+    matrices = Rotation.from_quat(quat, scalar_first=True).as_matrix()
     np.testing.assert_allclose(rotate(quat[:, None, :], many),
-                               np.einsum("bij,bnj->bni", quat_to_matrix(quat), many),
+                               np.einsum("bij,bnj->bni", matrices, many),
                                rtol=0.0, atol=1e-14)
 
 

@@ -6,18 +6,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
-    """(..., 4) scalar-first quaternions -> (..., 3, 3) rotation matrices."""
-    flat = quat.reshape(-1, 4)
-    mats = Rotation.from_quat(flat, scalar_first=True).as_matrix()
-    return mats.reshape(*quat.shape[:-1], 3, 3)
-
-
 def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """Rotate (..., 3) vectors by (..., 4) unit quaternions (broadcast), in closed form.
 
     ``v + 2 w (u x v) + 2 u x (u x v)`` with ``q = (w, u)``: a few array operations, for the
-    per-step state read-out; `quat_to_matrix` (scipy) is its reference in the tests.
+    per-step state read-out; scipy's `Rotation` is its reference in the tests.
     """
     w = quat[..., :1]
     u = quat[..., 1:]
