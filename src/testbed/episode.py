@@ -197,9 +197,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         if on_step is not None:
             on_step(k + 1, max_steps)
 
-    release = getattr(backend, "release", None)
-    if release is not None:
-        release()
+    backend.release()
     results = []
     for b, w in enumerate(worlds):
         e = int(end_step[b]) + 1

@@ -37,12 +37,6 @@ def _take(p: FISParams, rows: np.ndarray) -> FISParams:
                                          p.weights)))
 
 
-def _broadcast_rows(p: FISParams, rows: int) -> FISParams:
-    """One parameter row shared by `rows` rows."""
-    return FISParams(*(np.broadcast_to(a, (rows, *a.shape[1:]))
-                       for a in (p.input_mfs, p.output_mfs, p.consequents, p.weights)))
-
-
 def _repeat_rows(p: FISParams, n: int) -> FISParams:
     """Each of the E parameter rows repeated n times (E*n rows: episode-major, then robot)."""
     return FISParams(*(np.repeat(a, n, axis=0)
@@ -83,18 +77,13 @@ class GFSController:
         cache: dict = self._rows  # type: ignore[attr-defined]
         if key not in cache:
             e = self.genomes.shape[0]
-            rows = episodes.size * n
-            if e == 1:
-                parts = (self.decoded.target, self.decoded.obstacle)
-                stacked = FISParams.stack([_broadcast_rows(p, rows) for p in parts])
-            else:
-                if episodes.size and episodes.max() >= e:
-                    raise ValueError(f"{e} genomes cannot drive episode {int(episodes.max())}")
-                stacked = FISParams.stack([
-                    _repeat_rows(_take(self.decoded.target, episodes), n),
-                    _repeat_rows(_take(self.decoded.obstacle, episodes), n)])
+            if e > 1 and episodes.size and episodes.max() >= e:
+                raise ValueError(f"{e} genomes cannot drive episode {int(episodes.max())}")
+            genome_rows = episodes if e > 1 else np.zeros_like(episodes)  # one genome drives all
             cache.clear()
-            cache[key] = stacked
+            cache[key] = FISParams.stack([
+                _repeat_rows(_take(self.decoded.target, genome_rows), n),
+                _repeat_rows(_take(self.decoded.obstacle, genome_rows), n)])
         return cache[key]
 
     def fis_outputs(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:

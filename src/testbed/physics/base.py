@@ -52,6 +52,10 @@ class Backend(Protocol):
         """
         ...
 
+    def release(self) -> None:
+        """End of use: the backend may hand its resources on for reuse (no more steps)."""
+        ...
+
 
 def team_size(worlds: Sequence[World]) -> int:
     """The common team size of a batch of worlds.

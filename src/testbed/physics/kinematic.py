@@ -71,6 +71,9 @@ class KinematicBackend:
         self._vel[:] = 0.0
         return self._state()
 
+    def release(self) -> None:
+        """Nothing to hand on (the kinematic teams hold only NumPy arrays)."""
+
     def step(self, commands: np.ndarray, active: np.ndarray) -> TeamState:
         """Advance the active teams by one control period (explicit Euler, as the paper)."""
         r = self._offsets_world()
