@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from testbed.physics.base import TeamState, team_size
-from testbed.rotations import cross, rotate
+from testbed.rotations import rotate
 from testbed.world import World
 
 STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for benchmarks
@@ -117,14 +117,15 @@ class MujocoBackend:
             force, velocity, warnings = self._force, self._velocity, self._warnings
             timer = time.perf_counter
             spent = 0.0
+            qpos, qvel, energy, views = self._qpos, self._qvel, self.energy, self._views
             for b in rows:
-                m, d, ctrl, f, v, w, _, _ = self._views[b]
+                m, d, ctrl, f, v, w, q, qd = views[b]
                 ctrl[:] = flat[b]
                 t0 = timer()
                 mujoco.mj_step(m, d, self.substeps)
                 spent += timer() - t0
-                warnings[b] = w
-                if self.energy:
+                warnings[b], qpos[b], qvel[b] = w, q, qd
+                if energy:
                     force[b], velocity[b] = f, v
             STEP_TIMER["seconds"] += spent
             STEP_TIMER["calls"] += len(rows)
@@ -132,7 +133,7 @@ class MujocoBackend:
                 power = force[rows] * velocity[rows]
                 self._energy[rows] += np.where(power > 0.0, power, 0.0).sum(axis=1) * dt
         self._failed[rows] |= self._warnings[rows].any(axis=1)
-        self._read(rows)
+        self._check_finite()
         return self._state(rows)
 
     def _step_exact(self, flat: np.ndarray, rows: list[int]) -> None:
@@ -148,6 +149,7 @@ class MujocoBackend:
                 work += float(p[p > 0].sum()) * sub_dt
             self._energy[b] += work
             self._warnings[b] = warnings
+        self._read(rows)
 
     def _read(self, rows: list[int]) -> None:
         qpos, qvel, views = self._qpos, self._qvel, self._views
@@ -155,17 +157,27 @@ class MujocoBackend:
             view = views[b]
             qpos[b] = view[6]
             qvel[b] = view[7]
-        bad = ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-        self._failed |= bad
+        self._check_finite()
+
+    def _check_finite(self) -> None:
+        qpos, qvel = self._qpos, self._qvel
+        self._failed |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
 
     def _state(self, rows: list[int]) -> TeamState:
         """The state of every episode; the robots of ``rows`` (those just stepped) recomputed."""
         qpos, qvel = self._qpos[rows], self._qvel[rows]
-        quat = qpos[:, 3:7]
-        r_world = rotate(quat[:, None, :], self._offsets[rows])
-        omega = rotate(quat, qvel[:, 3:6])  # body -> world frame
+        n = self.n_robots
+        # the robots' body-frame offsets and the body angular velocity, to the world frame
+        # in one rotation
+        vecs = np.concatenate([self._offsets[rows], qvel[:, None, 3:6]], axis=1)
+        turned = rotate(qpos[:, None, 3:7], vecs)
+        r_world, omega = turned[:, :n], turned[:, n:]
         self._robot_pos[rows] = qpos[:, None, :3] + r_world
-        self._robot_vel[rows] = (qvel[:, None, :3] + cross(omega[:, None, :], r_world))[..., :2]
+        rx, ry, rz = r_world[..., 0], r_world[..., 1], r_world[..., 2]
+        wx, wy, wz = omega[..., 0], omega[..., 1], omega[..., 2]
+        vel = self._robot_vel  # planar part of v + w x r
+        vel[rows, :, 0] = qvel[:, None, 0] + (wy * rz - wz * ry)
+        vel[rows, :, 1] = qvel[:, None, 1] + (wz * rx - wx * rz)
         return TeamState(
             robot_pos=self._robot_pos.copy(),
             robot_vel=self._robot_vel.copy(),
