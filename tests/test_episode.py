@@ -141,6 +141,24 @@ def test_stall_rule(flat_world) -> None:  # noqa: ANN001
     assert result.reason == "stalled" and result.time_s == pytest.approx(5.0)
 
 
+def test_progress_rule_ends_a_team_that_moves_without_getting_closer(flat_world) -> None:  # noqa: ANN001
+    team = flat_world.scenario.team
+    way = team.target.mean(axis=0) - team.initial.mean(axis=0)
+    side = np.array([-way[1], way[0]]) / np.linalg.norm(way) * 0.2  # 0.2 m/s across the way
+    sideways = FixedCommands(np.tile(side, (4, 1)))
+    plain = run_episode(flat_world, sideways, "kinematic", stall=StallRule(window_s=5.0))
+    assert plain.time_s > 5.0  # it moves, so the displacement rule alone does not stop it
+    rule = StallRule(window_s=5.0, progress_m=0.5)
+    result = run_episode(flat_world, sideways, "kinematic", stall=rule)
+    assert result.reason == "stalled" and result.time_s == pytest.approx(5.0)
+    # a team that closes in exponentially (ever slower) is not cut off near its target
+    def proportional(obs):  # noqa: ANN001, ANN202
+        return 0.3 * (obs.target - obs.position)
+
+    near = StallRule(window_s=5.0, progress_m=2.0)
+    assert run_episode(flat_world, proportional, "kinematic", stall=near).reason == "success"
+
+
 def test_moving_targets(flat_world) -> None:  # noqa: ANN001
     """A target source (e.g. planner waypoints) replaces each robot's fixed target input."""
     goals = flat_world.scenario.team.target

@@ -23,13 +23,17 @@ TargetSource = Callable[[float, TeamState], np.ndarray]
 
 @dataclass(frozen=True)
 class StallRule:
-    """End an episode early when the team's centre moves less than `distance_m` in `window_s`.
+    """End an episode early ("stalled") when, over the last `window_s`, the team's centre
+    moved less than `distance_m`, or (with `progress_m`) came less than `progress_m` closer
+    to the centre of the team's targets (or, closer than 2 `progress_m`, did not halve that
+    distance).
 
-    Meant for training, where stuck teams would otherwise run to the time limit.
+    Meant for training, where stuck or wandering teams would otherwise run to the time limit.
     """
 
     window_s: float = 20.0
     distance_m: float = 0.05
+    progress_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +136,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     thr = np.array([w.scenario.limits.collision_threshold_m for w in worlds])
     vmax = np.array([w.scenario.robot.max_speed_mps for w in worlds])
     goals = _static_targets(worlds)
+    goal_centre = goals.mean(axis=1)  # (B, 2)
     extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
     max_steps = int(math.ceil(float(max_time.max()) / dt - 1e-9))
     cap_t = max_steps + 1
@@ -176,9 +181,14 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             for b in np.flatnonzero(hit & active):
                 reasons[b], end_step[b], active[b] = reason, k, False
         if stall_steps and k >= stall_steps:
-            centre = hist_box[k, :, :2]
-            moved = np.linalg.norm(centre - hist_box[k - stall_steps, :, :2], axis=-1)
-            for b in np.flatnonzero((moved < stall.distance_m) & active):  # type: ignore[union-attr]
+            centre, before = hist_box[k, :, :2], hist_box[k - stall_steps, :, :2]
+            stuck = np.linalg.norm(centre - before, axis=-1) < stall.distance_m  # type: ignore[union-attr]
+            if stall.progress_m is not None:  # type: ignore[union-attr]
+                was = np.linalg.norm(before - goal_centre, axis=-1)
+                gain = was - np.linalg.norm(centre - goal_centre, axis=-1)
+                # close to the target, halving the distance counts as progress
+                stuck |= gain < np.minimum(stall.progress_m, 0.5 * was)  # type: ignore[union-attr]
+            for b in np.flatnonzero(stuck & active):
                 reasons[b], end_step[b], active[b] = "stalled", k, False
         for b in np.flatnonzero(active & (t >= max_time - 1e-9)):
             reasons[b], end_step[b], active[b] = "timeout", k, False
