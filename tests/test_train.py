@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -72,6 +73,9 @@ def test_train_cli_outputs(small: Path, tmp_path: Path) -> None:
     doc = json.loads((out / "controller.json").read_text())
     assert doc["type"] == "gfs" and len(doc["genome"]) == N_GENES
     assert doc["training"]["scenarios"] == ["flat"]
+    # outside the repository a scenario is recorded by its absolute path and its content hash
+    assert doc["training"]["scenario_files"] == [str(small.resolve())]
+    assert doc["training"]["scenario_sha256"] == [hashlib.sha256(small.read_bytes()).hexdigest()]
     assert doc["training"]["seed"] == 4
     assert {"mujoco", "numpy", "deap", "scikit-fuzzy"} <= set(doc["versions"])
     assert doc["fitness"] == pytest.approx(sum(doc["fitness_terms"].values()))
@@ -167,3 +171,9 @@ def test_clearance_term(small: Path) -> None:
                                                                 - closest))
     far = episode_terms(dataclasses.replace(r, obstacle_distance=np.full_like(d, 5.0)), world, p)
     assert far["clearance"] == 0.0
+
+
+def test_repository_scenarios_are_recorded_relative_to_the_repository() -> None:
+    from testbed.evaluate import scenarios_dir
+
+    assert train_cli._portable(scenarios_dir() / "train-1.toml") == "scenarios/train-1.toml"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import platform
 import sys
@@ -97,6 +98,15 @@ def plot_curve(result: GAResult, path: Path) -> Path:
     return path
 
 
+def _portable(path: Path) -> str:
+    """A scenario file as recorded in controller.json: relative to the repository's root
+    (e.g. ``scenarios/train-1.toml``) when it lies inside it, else absolute (the file's
+    SHA-256 is recorded beside it)."""
+    full = path.resolve()
+    root = scenarios_dir().parent
+    return full.relative_to(root).as_posix() if full.is_relative_to(root) else str(full)
+
+
 def _run_settings(args: argparse.Namespace, scenarios: list[Path]) -> dict[str, Any]:
     return {"scenarios": [str(p.resolve()) for p in scenarios], "physics": args.physics}
 
@@ -142,7 +152,8 @@ def train(args: argparse.Namespace) -> Path:
     extra = {
         "training": {
             "scenarios": [load_scenario(p).name for p in scenarios],
-            "scenario_files": [str(p) for p in scenarios],
+            "scenario_files": [_portable(p) for p in scenarios],
+            "scenario_sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in scenarios],
             "physics": args.physics,
             "seed": config.seed,
             "init": getattr(args, "init", "expert"),
