@@ -33,6 +33,9 @@ from testbed.world import build_world
 
 U = Universes()
 
+# scikit-fuzzy 0.5.0 calls np.maximum with three positional arguments (deprecated in NumPy 2.4)
+pytestmark = pytest.mark.filterwarnings("ignore:Passing more than 2 positional:DeprecationWarning")
+
 
 def test_genome_counts_match_paper() -> None:
     assert N_GENES == 74
@@ -54,7 +57,7 @@ def test_any_genome_decodes_to_a_valid_fis(genome: np.ndarray) -> None:
         for j, var in enumerate(structure.inputs):
             xs = np.linspace(var.lo, var.hi, 101)
             a, b, c = mfs[j, :, 0][:, None], mfs[j, :, 1][:, None], mfs[j, :, 2][:, None]
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 up = np.where(b > a, (xs - a) / (b - a), (xs >= a).astype(float))
                 down = np.where(c > b, (c - xs) / (c - b), (xs <= c).astype(float))
             mu = np.clip(np.minimum(up, down), 0, 1)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from testbed.terrain import ElevationMap
-from testbed.traversability import NearestObstacle, analyze, slope_map
+from testbed.traversability import NearestObstacle, NearestObstacleBatch, analyze, slope_map
 
 
 def reference_slope(z: np.ndarray, dx: float, dy: float, half: int) -> np.ndarray:
@@ -105,3 +105,24 @@ def test_nearest_obstacle_empty_map() -> None:
     t = analyze(ElevationMap(np.zeros((10, 10)), 1.0, 1.0), 2, 3.0)
     pos, dist = NearestObstacle(t).query(np.array([[1.0, 2.0]]))
     assert np.isinf(dist).all() and np.isnan(pos).all()
+
+
+def test_nearest_obstacle_batch_rows_match_their_own_maps() -> None:
+    """Rows of a batch over different maps (one empty), queried as subsets in changing order,
+    give exactly what each map gives alone."""
+    rng = np.random.default_rng(1)
+    maps = []
+    for share, shape in ((0.03, (40, 50)), (0.0, (30, 30)), (0.05, (50, 40))):
+        t = analyze(ElevationMap(np.zeros(shape), 0.5, 0.5), 2, 3.0)
+        trav = t.traversable & ~(rng.random(shape) < share)
+        maps.append(NearestObstacle(type(t)(t.slope_deg, trav, t.dx, t.dy, t.max_slope_deg,
+                                            t.patch_half_width)))
+    batch = NearestObstacleBatch(maps)
+    pts = rng.uniform(-1.0, 26.0, size=(3, 4, 2))  # some off the maps
+    for rows in (None, np.array([2, 0]), np.array([1]), np.array([2, 0]), None):
+        picked = np.arange(3) if rows is None else rows
+        pos, dist = batch.query(pts[picked], rows)
+        for k, m in enumerate(picked):
+            alone_pos, alone_dist = maps[m].query(pts[m])
+            np.testing.assert_array_equal(pos[k], alone_pos)
+            np.testing.assert_array_equal(dist[k], alone_dist)

@@ -178,8 +178,10 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             ("success", (err <= tol[:, None]).all(axis=1)),
         )
         for reason, hit in checks:
-            for b in np.flatnonzero(hit & active):
-                reasons[b], end_step[b], active[b] = reason, k, False
+            ended = hit & active
+            if ended.any():
+                for b in np.flatnonzero(ended):
+                    reasons[b], end_step[b], active[b] = reason, k, False
         if stall_steps and k >= stall_steps:
             centre, before = hist_box[k, :, :2], hist_box[k - stall_steps, :, :2]
             stuck = np.linalg.norm(centre - before, axis=-1) < stall.distance_m  # type: ignore[union-attr]
@@ -188,10 +190,14 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
                 gain = was - np.linalg.norm(centre - goal_centre, axis=-1)
                 # close to the target, halving the distance counts as progress
                 stuck |= gain < np.minimum(stall.progress_m, 0.5 * was)  # type: ignore[union-attr]
-            for b in np.flatnonzero(stuck & active):
-                reasons[b], end_step[b], active[b] = "stalled", k, False
-        for b in np.flatnonzero(active & (t >= max_time - 1e-9)):
-            reasons[b], end_step[b], active[b] = "timeout", k, False
+            stuck &= active
+            if stuck.any():
+                for b in np.flatnonzero(stuck):
+                    reasons[b], end_step[b], active[b] = "stalled", k, False
+        timed_out = active & (t >= max_time - 1e-9)
+        if timed_out.any():
+            for b in np.flatnonzero(timed_out):
+                reasons[b], end_step[b], active[b] = "timeout", k, False
         if not active.any():
             break
         rows = np.flatnonzero(active)

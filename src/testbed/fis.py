@@ -458,14 +458,19 @@ def _static_candidates(a, b, c) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 
 
 def _check_compatible(structure: FISStructure, params: FISParams) -> None:
+    _check_shapes(structure, params.input_mfs.shape[1:], params.output_mfs.shape[1:],
+                  params.consequents.shape[1:], params.weights.shape[1:])
+
+
+@functools.lru_cache(maxsize=256)  # once per structure and shapes (errors are not cached)
+def _check_shapes(structure: FISStructure, *shapes: tuple[int, ...]) -> None:
     expected = {
         "input_mfs": (structure.n_inputs, structure.n_terms_in, _TRI_LAST),
         "output_mfs": (structure.n_outputs, structure.n_terms_out, _TRI_LAST),
         "consequents": (structure.n_rules, structure.n_outputs),
         "weights": (structure.n_rules,),
     }
-    for name, shape in expected.items():
-        got = getattr(params, name).shape[1:]
+    for (name, shape), got in zip(expected.items(), shapes, strict=True):
         if got != shape:
             raise ValueError(f"params.{name} has per-FIS shape {got}, structure needs {shape}")
 
@@ -508,7 +513,7 @@ def _prepare_x(structure: FISStructure, x) -> np.ndarray:
     if x.ndim != 2 or x.shape[1] != structure.n_inputs:
         raise ValueError(f"x must have shape (R, {structure.n_inputs}), got {x.shape}")
     lo, hi = structure._bounds
-    return np.ascontiguousarray(np.clip(x, lo, hi).T)
+    return np.ascontiguousarray(np.minimum(np.maximum(x, lo), hi).T)  # clip, minus its wrapper
 
 
 def _strengths(structure: FISStructure, d: _Derived, xt: np.ndarray) -> np.ndarray:
@@ -525,7 +530,7 @@ def _strengths(structure: FISStructure, d: _Derived, xt: np.ndarray) -> np.ndarr
 
 def _clip_levels(d: _Derived, s: np.ndarray) -> np.ndarray:
     """Clip level per output term ``(n_out, K, R)``: max strength of the rules using it."""
-    return np.max(s[:, None, None, :] * d.onehot, axis=0)
+    return (s[:, None, None, :] * d.onehot).max(axis=0)
 
 
 def _candidates(d: _Derived, h: np.ndarray) -> np.ndarray:
@@ -574,7 +579,8 @@ def _aggregate_at(d: _Derived, h: np.ndarray, y: np.ndarray) -> np.ndarray:
         tmp *= d.out_fall[k]
         np.minimum(rise, tmp, out=tmp)
         if k == 0:
-            np.clip(tmp, 0.0, hk, out=acc)
+            np.maximum(tmp, 0.0, out=acc)
+            np.minimum(acc, hk, out=acc)
         else:
             np.minimum(tmp, hk, out=tmp)
             np.maximum(acc, tmp, out=acc)
@@ -613,6 +619,8 @@ def _centroid(d: _Derived, h: np.ndarray) -> np.ndarray:
 
 
 def _default_row(structure: FISStructure, default) -> np.ndarray:
+    if type(default) in (float, int):  # the usual case, once per value
+        return _scalar_row(structure.n_outputs, float(default))
     value = np.asarray(default, dtype=np.float64)
     try:
         return np.broadcast_to(value, (structure.n_outputs,))
@@ -620,6 +628,11 @@ def _default_row(structure: FISStructure, default) -> np.ndarray:
         raise ValueError(
             f"default must be a scalar or have shape ({structure.n_outputs},), got {value.shape}"
         ) from None
+
+
+@functools.lru_cache(maxsize=64)
+def _scalar_row(n_outputs: int, value: float) -> np.ndarray:
+    return _readonly(np.full(n_outputs, value))
 
 
 def evaluate(
@@ -681,7 +694,7 @@ def evaluate_many(
             raise ValueError("evaluate_many needs structures with the same shape and rules")
     _check_compatible(first, params)
     parts = [_prepare_x(st, x) for st, x in zip(structures, xs, strict=True)]
-    ends = np.cumsum([p.shape[1] for p in parts]).tolist()
+    ends = list(itertools.accumulate(p.shape[1] for p in parts))
     if params.batch != ends[-1]:
         raise ValueError(f"params batch {params.batch} != {ends[-1]} stacked input rows")
     y, fired = _evaluate_prepared(first, params, np.concatenate(parts, axis=1), default)
@@ -696,12 +709,21 @@ def _same_rules(a: FISStructure, b: FISStructure) -> bool:
             and np.array_equal(a.antecedents, b.antecedents))
 
 
+def _broadcast_rows(a: int, b: int) -> int:
+    """The broadcast length of a and b rows (`np.broadcast_shapes` of two 1-D shapes)."""
+    if a == b or b == 1:
+        return a
+    if a == 1:
+        return b
+    raise ValueError(f"cannot broadcast {a} and {b} rows")
+
+
 def _evaluate_prepared(structure: FISStructure, params: FISParams, xt: np.ndarray,
                        default: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """`evaluate` on inputs already clipped and transposed by `_prepare_x`."""
     default_row = _default_row(structure, default)
     try:
-        rows = np.broadcast_shapes((xt.shape[1],), (params.batch,))[0]
+        rows = _broadcast_rows(xt.shape[1], params.batch)
     except ValueError:
         raise ValueError(f"x has {xt.shape[1]} rows but params batch is {params.batch}") from None
     d = params._derived

@@ -91,12 +91,13 @@ class GFSController:
 
         Both FISs of every robot are evaluated in one batched call.
         """
-        _, n = obs.target_distance.shape
+        b, n = obs.target_distance.shape
         s1, s2 = self._structures  # type: ignore[attr-defined]
-        x1 = np.stack([obs.target_distance.ravel(), np.abs(obs.target_angle).ravel()], axis=1)
-        d_o = np.where(np.isfinite(obs.obstacle_distance), obs.obstacle_distance,
-                       s2.inputs[0].hi).ravel()
-        x2 = np.stack([d_o, np.abs(obs.obstacle_angle).ravel()], axis=1)
+        x1, x2 = np.empty((b * n, 2)), np.empty((b * n, 2))
+        x1[:, 0], x1[:, 1] = obs.target_distance.ravel(), np.abs(obs.target_angle).ravel()
+        x2[:, 0] = np.where(np.isfinite(obs.obstacle_distance), obs.obstacle_distance,
+                            s2.inputs[0].hi).ravel()
+        x2[:, 1] = np.abs(obs.obstacle_angle).ravel()
         (y1, _), (y2, _) = evaluate_many((s1, s2), self._row_params(obs.episode, n),
                                          (x1, x2), default=0.0)
         return y1, y2
@@ -110,9 +111,10 @@ class GFSController:
         v_o, beta_o = np.maximum(y2[:, 0], 0.0), y2[:, 1]
         dir_t = rho + _sign(obs.target_angle.ravel()) * beta_t
         dir_o = rho - _sign(obs.obstacle_angle.ravel()) * beta_o
-        vx = v_t * np.cos(dir_t) + v_o * np.cos(dir_o)
-        vy = v_t * np.sin(dir_t) + v_o * np.sin(dir_o)
-        return np.stack([vx, vy], axis=1).reshape(b, n, 2)
+        out = np.empty((b, n, 2))
+        out[..., 0] = (v_t * np.cos(dir_t) + v_o * np.cos(dir_o)).reshape(b, n)
+        out[..., 1] = (v_t * np.sin(dir_t) + v_o * np.sin(dir_o)).reshape(b, n)
+        return out
 
 
 def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any]

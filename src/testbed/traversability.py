@@ -247,6 +247,19 @@ class NearestObstacleBatch:
         self._dx = np.array([m.dx for m in maps])[:, None]
         self._dy = np.array([m.dy for m in maps])[:, None]
         self._none = ~np.array([m.has_obstacles for m in maps])
+        self._picked: tuple[bytes | None, tuple[np.ndarray, ...]] | None = None
+
+    def _pick(self, maps: np.ndarray | None) -> tuple:
+        """Per-map constants of the queried rows (cached: the rows change only when an episode
+        ends)."""
+        key = None if maps is None else maps.tobytes()
+        if self._picked is None or self._picked[0] != key:
+            pick = slice(None) if maps is None else maps
+            nx, ny, none = self._nx[pick], self._ny[pick], self._none[pick]
+            self._picked = (key, (nx, ny, nx - 1, ny - 1, nx - 1.0, ny - 1.0, none,
+                                  bool(none.any()), self._dx[pick], self._dy[pick],
+                                  self._base[pick]))
+        return self._picked[1]
 
     def query(self, xy: np.ndarray, maps: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -256,18 +269,19 @@ class NearestObstacleBatch:
             xy: The points; row b is looked up in map b, or in map ``maps[b]`` if given.
             maps: Optional (B,) map indices (e.g. the episodes still running).
         """
-        pick = slice(None) if maps is None else maps
-        nx, ny, none = self._nx[pick], self._ny[pick], self._none[pick]
-        fx = np.clip(xy[..., 0] / self._dx[pick], 0.0, nx - 1.0)
-        fy = np.clip(xy[..., 1] / self._dy[pick], 0.0, ny - 1.0)
+        nx, ny, last_c, last_r, last_x, last_y, none, any_none, dx, dy, base = self._pick(maps)
+        # clip (np.minimum/np.maximum: the same values without np.clip's Python wrapper)
+        fx = np.minimum(np.maximum(xy[..., 0] / dx, 0.0), last_x)
+        fy = np.minimum(np.maximum(xy[..., 1] / dy, 0.0), last_y)
         c0 = fx.astype(np.intp)
         r0 = fy.astype(np.intp)
-        c1 = np.minimum(c0 + 1, nx - 1)
-        r1 = np.minimum(r0 + 1, ny - 1)
-        base = self._base[pick]
+        c1 = np.minimum(c0 + 1, last_c)
+        r1 = np.minimum(r0 + 1, last_r)
         row0, row1 = base + r0 * nx, base + r1 * nx
-        flat = np.stack([row0 + c0, row0 + c1, row1 + c0, row1 + c1], axis=-1)
-        if none.any():
+        flat = np.empty((*c0.shape, 4), dtype=np.intp)
+        flat[..., 0], flat[..., 1] = row0 + c0, row0 + c1
+        flat[..., 2], flat[..., 3] = row1 + c0, row1 + c1
+        if any_none:
             flat[none] = 0
         ex = self._ox[flat] - xy[..., 0:1]
         ey = self._oy[flat] - xy[..., 1:2]
@@ -276,8 +290,9 @@ class NearestObstacleBatch:
         nearest = flat.reshape(-1, 4)[np.arange(best.size), best.ravel()].reshape(best.shape)
         bx, by = self._ox[nearest], self._oy[nearest]
         dist = np.sqrt(d2.min(axis=-1))
-        pos = np.stack([bx, by], axis=-1)
-        if none.any():
+        pos = np.empty((*bx.shape, 2))
+        pos[..., 0], pos[..., 1] = bx, by
+        if any_none:
             pos[none] = np.nan
             dist[none] = np.inf
         return pos, dist
