@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -30,6 +32,16 @@ def test_goldens_belong_to_the_shipped_controller(shipped, goldens) -> None:  # 
     assert goldens["controller_sha256"] == file_sha256(shipped[0]), (
         "models/controller.json changed: run scripts/update_goldens.py")
     assert set(goldens["scenarios"]) == set(PAPER_SCENARIOS)
+
+
+def test_the_shipped_controller_was_trained_on_the_shipped_scenarios(shipped) -> None:  # noqa: ANN001
+    """Its training record names files of this repository whose contents are unchanged (edit a
+    training scenario and this fails: the controller must be retrained)."""
+    training = json.loads(shipped[0].read_text())["training"]
+    assert training["scenarios"] == ["train-1", "train-2"]
+    assert training["scenario_files"] == ["scenarios/train-1.toml", "scenarios/train-2.toml"]
+    for name, digest in zip(training["scenario_files"], training["scenario_sha256"], strict=True):
+        assert file_sha256(REPO / name) == digest, f"{name} changed since the training"
 
 
 @pytest.fixture(scope="module")
