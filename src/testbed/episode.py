@@ -153,6 +153,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     active = np.ones(b_n, dtype=bool)
     stall_steps = int(round(stall.window_s / dt)) if stall else 0
 
+    def end(hit: np.ndarray, reason: str, k: int) -> None:
+        """End the running episodes where ``hit`` holds, at step k (the first reason wins)."""
+        ended = hit & active
+        if ended.any():  # the usual case is none: skip the per-episode loop
+            for b in np.flatnonzero(ended):
+                reasons[b], end_step[b], active[b] = reason, k, False
+
     sensor = Sensor(worlds)
     state = backend.reset()
     live = np.arange(b_n)  # the episodes running at the start of this step
@@ -178,10 +185,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             ("success", (err <= tol[:, None]).all(axis=1)),
         )
         for reason, hit in checks:
-            ended = hit & active
-            if ended.any():
-                for b in np.flatnonzero(ended):
-                    reasons[b], end_step[b], active[b] = reason, k, False
+            end(hit, reason, k)
         if stall_steps and k >= stall_steps:
             centre, before = hist_box[k, :, :2], hist_box[k - stall_steps, :, :2]
             stuck = np.linalg.norm(centre - before, axis=-1) < stall.distance_m  # type: ignore[union-attr]
@@ -190,14 +194,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
                 gain = was - np.linalg.norm(centre - goal_centre, axis=-1)
                 # close to the target, halving the distance counts as progress
                 stuck |= gain < np.minimum(stall.progress_m, 0.5 * was)  # type: ignore[union-attr]
-            stuck &= active
-            if stuck.any():
-                for b in np.flatnonzero(stuck):
-                    reasons[b], end_step[b], active[b] = "stalled", k, False
-        timed_out = active & (t >= max_time - 1e-9)
-        if timed_out.any():
-            for b in np.flatnonzero(timed_out):
-                reasons[b], end_step[b], active[b] = "timeout", k, False
+            end(stuck, "stalled", k)
+        end(t >= max_time - 1e-9, "timeout", k)
         if not active.any():
             break
         rows = np.flatnonzero(active)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import platform
 import sys
@@ -23,6 +22,7 @@ from testbed.genome import N_GENES, initial_population
 from testbed.gfs import controller_dict
 from testbed.physics import BACKENDS
 from testbed.physics.mujoco import STEP_TIMER
+from testbed.regression import file_sha256
 from testbed.scenario import load_scenario
 
 DEFAULT_TRAINING = ("train-1", "train-2")
@@ -153,7 +153,7 @@ def train(args: argparse.Namespace) -> Path:
         "training": {
             "scenarios": [load_scenario(p).name for p in scenarios],
             "scenario_files": [_portable(p) for p in scenarios],
-            "scenario_sha256": [hashlib.sha256(p.read_bytes()).hexdigest() for p in scenarios],
+            "scenario_sha256": [file_sha256(p) for p in scenarios],
             "physics": args.physics,
             "seed": config.seed,
             "init": getattr(args, "init", "expert"),

@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy import ndimage
@@ -225,6 +226,19 @@ class NearestObstacle:
         return pos.reshape(xy.shape), dist.reshape(xy.shape[:-1])
 
 
+class _MapRows(NamedTuple):
+    """Per-map constants of the rows of one query, each (B, 1)."""
+
+    nx: np.ndarray  # grid columns
+    last_col: np.ndarray  # nx - 1 (integer; also clips the fractional column index)
+    last_row: np.ndarray  # ny - 1
+    dx: np.ndarray
+    dy: np.ndarray
+    base: np.ndarray  # offset of the map's cells in the concatenated index arrays
+    empty: np.ndarray  # (B,) bool: the map has no obstacle
+    any_empty: bool
+
+
 class NearestObstacleBatch:
     """Nearest-obstacle queries for B maps at once (one per episode), fully vectorized."""
 
@@ -247,18 +261,17 @@ class NearestObstacleBatch:
         self._dx = np.array([m.dx for m in maps])[:, None]
         self._dy = np.array([m.dy for m in maps])[:, None]
         self._none = ~np.array([m.has_obstacles for m in maps])
-        self._picked: tuple[bytes | None, tuple[np.ndarray, ...]] | None = None
+        self._picked: tuple[bytes | None, _MapRows] | None = None
 
-    def _pick(self, maps: np.ndarray | None) -> tuple:
+    def _pick(self, maps: np.ndarray | None) -> _MapRows:
         """Per-map constants of the queried rows (cached: the rows change only when an episode
         ends)."""
         key = None if maps is None else maps.tobytes()
         if self._picked is None or self._picked[0] != key:
             pick = slice(None) if maps is None else maps
             nx, ny, none = self._nx[pick], self._ny[pick], self._none[pick]
-            self._picked = (key, (nx, ny, nx - 1, ny - 1, nx - 1.0, ny - 1.0, none,
-                                  bool(none.any()), self._dx[pick], self._dy[pick],
-                                  self._base[pick]))
+            self._picked = (key, _MapRows(nx, nx - 1, ny - 1, self._dx[pick], self._dy[pick],
+                                          self._base[pick], none, bool(none.any())))
         return self._picked[1]
 
     def query(self, xy: np.ndarray, maps: np.ndarray | None = None
@@ -269,20 +282,20 @@ class NearestObstacleBatch:
             xy: The points; row b is looked up in map b, or in map ``maps[b]`` if given.
             maps: Optional (B,) map indices (e.g. the episodes still running).
         """
-        nx, ny, last_c, last_r, last_x, last_y, none, any_none, dx, dy, base = self._pick(maps)
+        m = self._pick(maps)
         # clip (np.minimum/np.maximum: the same values without np.clip's Python wrapper)
-        fx = np.minimum(np.maximum(xy[..., 0] / dx, 0.0), last_x)
-        fy = np.minimum(np.maximum(xy[..., 1] / dy, 0.0), last_y)
+        fx = np.minimum(np.maximum(xy[..., 0] / m.dx, 0.0), m.last_col)
+        fy = np.minimum(np.maximum(xy[..., 1] / m.dy, 0.0), m.last_row)
         c0 = fx.astype(np.intp)
         r0 = fy.astype(np.intp)
-        c1 = np.minimum(c0 + 1, last_c)
-        r1 = np.minimum(r0 + 1, last_r)
-        row0, row1 = base + r0 * nx, base + r1 * nx
+        c1 = np.minimum(c0 + 1, m.last_col)
+        r1 = np.minimum(r0 + 1, m.last_row)
+        row0, row1 = m.base + r0 * m.nx, m.base + r1 * m.nx
         flat = np.empty((*c0.shape, 4), dtype=np.intp)
         flat[..., 0], flat[..., 1] = row0 + c0, row0 + c1
         flat[..., 2], flat[..., 3] = row1 + c0, row1 + c1
-        if any_none:
-            flat[none] = 0
+        if m.any_empty:
+            flat[m.empty] = 0
         ex = self._ox[flat] - xy[..., 0:1]
         ey = self._oy[flat] - xy[..., 1:2]
         d2 = ex * ex + ey * ey
@@ -292,7 +305,7 @@ class NearestObstacleBatch:
         dist = np.sqrt(d2.min(axis=-1))
         pos = np.empty((*bx.shape, 2))
         pos[..., 0], pos[..., 1] = bx, by
-        if any_none:
-            pos[none] = np.nan
-            dist[none] = np.inf
+        if m.any_empty:
+            pos[m.empty] = np.nan
+            dist[m.empty] = np.inf
         return pos, dist
