@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -87,7 +88,7 @@ def test_nearest_obstacle_matches_brute_force() -> None:
     t = analyze(ElevationMap(z, 0.5, 0.5), 2, 3.0)
     trav = t.traversable.copy()
     trav[rng.random(trav.shape) < 0.02] = False
-    t = type(t)(t.slope_deg, trav, t.dx, t.dy, t.max_slope_deg, t.patch_half_width)
+    t = dataclasses.replace(t, traversable=trav)
     nearest = NearestObstacle(t)
     rows, cols = np.nonzero(~trav)
     cells = np.stack([cols * 0.5, rows * 0.5], axis=1)
@@ -115,8 +116,7 @@ def test_nearest_obstacle_batch_rows_match_their_own_maps() -> None:
     for share, shape in ((0.03, (40, 50)), (0.0, (30, 30)), (0.05, (50, 40))):
         t = analyze(ElevationMap(np.zeros(shape), 0.5, 0.5), 2, 3.0)
         trav = t.traversable & ~(rng.random(shape) < share)
-        maps.append(NearestObstacle(type(t)(t.slope_deg, trav, t.dx, t.dy, t.max_slope_deg,
-                                            t.patch_half_width)))
+        maps.append(NearestObstacle(dataclasses.replace(t, traversable=trav)))
     batch = NearestObstacleBatch(maps)
     pts = rng.uniform(-1.0, 26.0, size=(3, 4, 2))  # some off the maps
     for rows in (None, np.array([2, 0]), np.array([1]), np.array([2, 0]), None):

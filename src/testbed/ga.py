@@ -344,7 +344,7 @@ def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor,
     n = len(genomes)
     if n == 0:
         return []
-    n_chunks = min(n, max(1, math.ceil(n / chunk_size), int(getattr(executor, "n_workers", 1))))
+    n_chunks = min(n, max(1, math.ceil(n / chunk_size), executor.n_workers))
     chunks = [chunk.copy() for chunk in np.array_split(genomes, n_chunks)]
     results = executor.map_chunks(evaluate, chunks)
     if len(results) != len(chunks):
