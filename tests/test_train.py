@@ -120,6 +120,48 @@ def test_kill_and_resume_same_best(small: Path, tmp_path: Path, monkeypatch) -> 
     assert a["fitness"] == b["fitness"]
 
 
+def test_penalty_option_trains_with_it_and_records_it(small: Path, tmp_path: Path) -> None:
+    """--penalty changes the fitness (the clearance term here), and both files record it."""
+    out = tmp_path / "run"
+    assert _cli(small, out, "--penalty", "clearance_margin_m=3.0",
+                "--penalty", "clearance-per-m=7") == 0
+    doc = json.loads((out / "controller.json").read_text())
+    want = {**Penalties().__dict__, "clearance_margin_m": 3.0, "clearance_per_m": 7.0}
+    assert doc["training"]["penalties"] == want
+    assert json.loads((out / "run.json").read_text())["settings"]["penalties"] == want
+    # the small map's mesa is always closer than 1 m + 3 m: the term is charged at 7 per metre
+    obj = TrainingObjective((str(small),), physics="kinematic", penalties=Penalties(**want))
+    again = obj(np.array([doc["genome"]]))[0]
+    assert again.terms == pytest.approx(doc["fitness_terms"], rel=1e-12)
+    assert doc["fitness_terms"]["clearance"] > 0
+    default = TrainingObjective((str(small),), physics="kinematic")(np.array([doc["genome"]]))[0]
+    assert default.terms["clearance"] != pytest.approx(doc["fitness_terms"]["clearance"])
+
+
+@pytest.mark.parametrize("item, message", [
+    ("clearance=1", "NAME one of collision"),
+    ("collision", "expected NAME=VALUE"),
+    ("tilt=abc", "'abc' is not a number"),
+    ("tilt=-1", "finite number >= 0"),
+    ("tilt=nan", "finite number >= 0"),
+])
+def test_bad_penalty_is_one_line_error(small: Path, tmp_path: Path, capsys, item: str,  # noqa: ANN001
+                                       message: str) -> None:
+    assert _cli(small, tmp_path / "run", "--penalty", item) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_resume_keeps_the_runs_penalties(small: Path, tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "run"
+    assert _cli(small, out, "--penalty", "tilt=5") == 0
+    assert train_cli.main(["--resume", str(out), "--penalty", "tilt=6"]) == 2
+    assert "cannot change a run being resumed" in capsys.readouterr().err
+    assert train_cli.main(["--resume", str(out), "--generations", "4"]) == 0
+    doc = json.loads((out / "controller.json").read_text())
+    assert doc["training"]["penalties"]["tilt"] == 5.0
+
+
 def test_resume_without_run_is_one_line_error(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     assert train_cli.main(["--resume", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import sys
 import time
+from collections.abc import Sequence
+from dataclasses import asdict, fields
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -16,7 +19,7 @@ from testbed.cli import run_cli
 from testbed.errors import TestbedError
 from testbed.evaluate import scenarios_dir
 from testbed.executors import EXECUTOR_NAMES, make_executor
-from testbed.fitness import TrainingObjective, scenario_paths
+from testbed.fitness import Penalties, TrainingObjective, scenario_paths
 from testbed.ga import GAConfig, GAResult, GenerationRecord, run_ga
 from testbed.genome import N_GENES, initial_population
 from testbed.gfs import controller_dict
@@ -32,6 +35,34 @@ _RUN_FILE = "run.json"
 
 class RunError(TestbedError):
     """A run directory cannot be used (missing for --resume, or settings differ)."""
+
+
+class SettingError(TestbedError):
+    """A training option has a bad value."""
+
+
+def parse_penalties(items: Sequence[str]) -> Penalties:
+    """The default penalties with ``NAME=VALUE`` overrides (NAME: a field of `Penalties`).
+
+    Raises:
+        SettingError: For an unknown name, or a value that is not a finite number >= 0.
+    """
+    valid = [f.name for f in fields(Penalties)]
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in valid:
+            raise SettingError(f"--penalty {item!r}: expected NAME=VALUE, NAME one of "
+                               f"{', '.join(valid)}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise SettingError(f"--penalty {item!r}: {text.strip()!r} is not a number") from None
+        if not math.isfinite(value) or value < 0:
+            raise SettingError(f"--penalty {item!r}: the value must be a finite number >= 0")
+        values[name] = value
+    return Penalties(**values)
 
 
 def package_versions() -> dict[str, str]:
@@ -120,20 +151,27 @@ def train(args: argparse.Namespace) -> Path:
         if not settings_path.exists():
             raise RunError(f"{run_dir}: no training run to resume (no {_RUN_FILE})")
         saved = json.loads(settings_path.read_text())
+        if args.penalty:
+            raise RunError(f"{run_dir}: --penalty cannot change a run being resumed "
+                           f"(its penalties are in {_RUN_FILE})")
         scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
         args.physics = saved["settings"]["physics"]
+        penalties = Penalties(**saved["settings"].get("penalties", {}))
         config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
             ("generations", args.generations), ("stall_generations", args.stall)) if v}})
     else:
         scenarios = _scenario_list(args.scenarios)
+        penalties = parse_penalties(args.penalty)
         config = GAConfig(population=args.population, generations=args.generations or 100,
                           stall_generations=args.stall or 20, seed=args.seed,
                           chunk_size=args.chunk_size)
         run_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_json(settings_path, {"settings": {**_run_settings(args, scenarios),
-                                                       "init": args.init},
+                                                       "init": args.init,
+                                                       "penalties": asdict(penalties)},
                                           "ga": config.__dict__})
-    objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics)
+    objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics,
+                                  penalties=penalties)
     t0 = time.perf_counter()
     step_s0 = STEP_TIMER["seconds"]
     progress = Progress(config.generations)
@@ -158,6 +196,7 @@ def train(args: argparse.Namespace) -> Path:
             "seed": config.seed,
             "init": getattr(args, "init", "expert"),
             "ga": config.__dict__,
+            "penalties": asdict(penalties),
             "generations_run": result.generations_run,
             "stopped_because": result.stopped_because,
             "wall_s_this_session": wall,
@@ -204,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--init", choices=("expert", "random"), default="expert",
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")
+    p.add_argument("--penalty", action="append", default=[], metavar="NAME=VALUE",
+                   help="change a fitness penalty weight (repeatable; e.g. "
+                        "clearance_margin_m=0.25; see testbed.fitness.Penalties)")
     p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR")
     p.add_argument("--out", type=Path, default=Path("runs/default"), metavar="RUN_DIR")
