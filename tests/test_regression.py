@@ -56,9 +56,11 @@ def test_final_positions(name: str, final_states, goldens) -> None:  # noqa: ANN
     assert compare(final_states[name], goldens["scenarios"][name]) == []
 
 
-# The shipped controller (the default training, seed 0) circles in the pocket by test-2's
-# start until the 200 s limit: a known failure, strict, so that a fix shows up.
-_KNOWN_FAILURES = {"test-2": "known: trapped by the start pocket of test-2 (timeout)"}
+# The shipped controller (the default training, seed 0) is deflected by an obstacle's tip on
+# test-2 into a 4.3 m gap between a one-cell obstacle and a large one, about 21 m from the
+# start, and wedges there until the 200 s limit (a 2 m team keeping 1 m from obstacles needs
+# 4 m): a known failure, strict, so that a fix shows up.
+_KNOWN_FAILURES = {"test-2": "known: wedged in a 4.3 m gap on test-2 (timeout)"}
 
 
 @pytest.mark.parametrize("name", [
