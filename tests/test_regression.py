@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
 from testbed.controllers import default_controller_path, load_controller
+from testbed.fitness import Penalties
 from testbed.gfs import GFSController
 from testbed.regression import POSITION_TOL_M, compare, file_sha256, final_state, load_goldens
 
@@ -42,6 +44,12 @@ def test_the_shipped_controller_was_trained_on_the_shipped_scenarios(shipped) ->
     assert training["scenario_files"] == ["scenarios/train-1.toml", "scenarios/train-2.toml"]
     for name, digest in zip(training["scenario_files"], training["scenario_sha256"], strict=True):
         assert file_sha256(REPO / name) == digest, f"{name} changed since the training"
+
+
+def test_the_shipped_controller_was_trained_with_the_default_penalties(shipped) -> None:  # noqa: ANN001
+    """Change a default of `Penalties` and this fails: the controller must be retrained."""
+    training = json.loads(shipped[0].read_text())["training"]
+    assert training["penalties"] == dataclasses.asdict(Penalties())
 
 
 @pytest.fixture(scope="module")
