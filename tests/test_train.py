@@ -162,6 +162,20 @@ def test_resume_keeps_the_runs_penalties(small: Path, tmp_path: Path, capsys) ->
     assert doc["training"]["penalties"]["tilt"] == 5.0
 
 
+@pytest.mark.parametrize("damage", ["{not json", '{"settings": {}}',
+                                    '{"settings": {"scenarios": [], "physics": "kinematic", '
+                                    '"penalties": {"nope": 1}}, "ga": {}}'])
+def test_resume_with_corrupt_run_settings_is_one_line_error(small: Path, tmp_path: Path,  # noqa: ANN001
+                                                           capsys, damage: str) -> None:
+    out = tmp_path / "run"
+    assert _cli(small, out) == 0
+    (out / "run.json").write_text(damage)
+    capsys.readouterr()  # the training's progress bar
+    assert train_cli.main(["--resume", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "corrupt run settings" in err[0]
+
+
 def test_resume_without_run_is_one_line_error(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     assert train_cli.main(["--resume", str(tmp_path / "none")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -150,15 +150,19 @@ def train(args: argparse.Namespace) -> Path:
     if resume:
         if not settings_path.exists():
             raise RunError(f"{run_dir}: no training run to resume (no {_RUN_FILE})")
-        saved = json.loads(settings_path.read_text())
         if args.penalty:
             raise RunError(f"{run_dir}: --penalty cannot change a run being resumed "
                            f"(its penalties are in {_RUN_FILE})")
-        scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
-        args.physics = saved["settings"]["physics"]
-        penalties = Penalties(**saved["settings"].get("penalties", {}))
-        config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
-            ("generations", args.generations), ("stall_generations", args.stall)) if v}})
+        try:
+            saved = json.loads(settings_path.read_text())
+            scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
+            args.physics = saved["settings"]["physics"]
+            penalties = Penalties(**saved["settings"].get("penalties", {}))
+            config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
+                ("generations", args.generations), ("stall_generations", args.stall)) if v}})
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise RunError(f"{settings_path}: corrupt run settings ({type(exc).__name__}: "
+                           f"{exc})") from None
     else:
         scenarios = _scenario_list(args.scenarios)
         penalties = parse_penalties(args.penalty)
