@@ -162,6 +162,13 @@ def test_resume_keeps_the_runs_penalties(small: Path, tmp_path: Path, capsys) ->
     assert doc["training"]["penalties"]["tilt"] == 5.0
 
 
+def test_resume_records_the_runs_first_generation(small: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert _cli(small, out, "--init", "random") == 0
+    assert train_cli.main(["--resume", str(out), "--generations", "4"]) == 0
+    assert json.loads((out / "controller.json").read_text())["training"]["init"] == "random"
+
+
 @pytest.mark.parametrize("damage", ["{not json", '{"settings": {}}',
                                     '{"settings": {"scenarios": [], "physics": "kinematic", '
                                     '"penalties": {"nope": 1}}, "ga": {}}'])

@@ -157,6 +157,7 @@ def train(args: argparse.Namespace) -> Path:
             saved = json.loads(settings_path.read_text())
             scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
             args.physics = saved["settings"]["physics"]
+            args.init = saved["settings"].get("init", "expert")
             penalties = Penalties(**saved["settings"].get("penalties", {}))
             config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
                 ("generations", args.generations), ("stall_generations", args.stall)) if v}})
@@ -198,7 +199,7 @@ def train(args: argparse.Namespace) -> Path:
             "scenario_sha256": [file_sha256(p) for p in scenarios],
             "physics": args.physics,
             "seed": config.seed,
-            "init": getattr(args, "init", "expert"),
+            "init": args.init,
             "ga": config.__dict__,
             "penalties": asdict(penalties),
             "generations_run": result.generations_run,
