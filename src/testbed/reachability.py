@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import dijkstra
 
+from testbed.traversability import NearestObstacle
 from testbed.world import World, object_vertices
 
 
@@ -135,3 +137,72 @@ def check_scenario_map(world: World, samples_per_m: float = 4.0,
         corridor_exists=bool(a != 0 and a == b),
         shortest_ratio=ratio,
     )
+
+
+def _symmetry_order(offsets: np.ndarray, tol_m: float = 1e-6) -> int:
+    """The largest k such that turning the points by 2 pi / k about their mean maps the set
+    onto itself (4 for a square team, 2 for a rectangle, 1 for no symmetry)."""
+    rel = offsets - offsets.mean(axis=0)
+    for k in range(len(rel), 1, -1):
+        a = 2.0 * math.pi / k
+        turned = rel @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        gaps = np.linalg.norm(turned[:, None, :] - rel[None, :, :], axis=-1)
+        if (gaps.min(axis=1) < tol_m).all():
+            return k
+    return 1
+
+
+def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float],
+                          offsets: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                          clearances_m: Sequence[float], spacing_m: float = 0.25,
+                          yaw_step_deg: float = 1.5) -> np.ndarray:
+    """Lower-bound estimates of a rigid team's path ratio, one per clearance.
+
+    A team whose robots sit at ``offsets`` (N, 2) on a rigid object drives from the robot
+    positions ``start`` (N, 2) to ``goal`` (N, 2) and keeps every robot more than the
+    clearance from every obstacle. The sum of its robots' path lengths is at least N times
+    the path length of the robots' mean (the mean of N velocities is no longer than the
+    mean of their lengths), and that mean can only pass points where some yaw of the object
+    keeps every robot clear. The estimate is N times the grid geodesic (see
+    :func:`geodesic_lengths`) of the robots' mean through that set, over the straight-line
+    sum. Unlike the per-robot geodesics of :func:`check_scenario_map`, it knows that the
+    robots are bolted together, so it sees gaps too narrow for the object.
+
+    It is an estimate, not a strict bound: the set is sampled on a ``spacing_m`` grid and at
+    yaws ``yaw_step_deg`` apart (over the team's rotational symmetry), so a gap that the
+    team clears by less than about the grid's half diagonal may read as closed, and the
+    geodesic is high by up to 1.3%. ``inf`` where no path exists at that clearance.
+
+    Args:
+        nearest: The map's nearest-obstacle look-up (the one that sensing uses).
+        extent_m: Map extent (x, y) in [m]; the robots' mean stays on it.
+        offsets: (N, 2) robot positions in the object frame in [m].
+        start: (N, 2) robot start positions in [m].
+        goal: (N, 2) robot target positions in [m].
+        clearances_m: Clearances to evaluate, in [m].
+        spacing_m: Grid spacing of the robots' mean, in [m].
+        yaw_step_deg: Yaw sampling, in [deg].
+
+    Returns:
+        (len(clearances_m),) ratios.
+    """
+    offsets, start, goal = (np.asarray(a, dtype=float) for a in (offsets, start, goal))
+    if spacing_m <= 0.0 or yaw_step_deg <= 0.0:
+        raise ValueError("spacing_m and yaw_step_deg must be positive")
+    rel = offsets - offsets.mean(axis=0)
+    xs = np.arange(0.0, extent_m[0] + 1e-9, spacing_m)
+    ys = np.arange(0.0, extent_m[1] + 1e-9, spacing_m)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    span = 360.0 / _symmetry_order(offsets)
+    best = np.zeros(grid.shape[0])  # over yaws, the largest smallest robot clearance
+    for deg in np.arange(0.0, span, yaw_step_deg):
+        a = math.radians(deg)
+        arm = rel @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        _, dist = nearest.query(grid[:, None, :] + arm[None, :, :])
+        np.maximum(best, dist.min(axis=1), out=best)
+    best = best.reshape(ys.size, xs.size)
+    n = len(rel)
+    straight = float(np.linalg.norm(goal - start, axis=1).sum())
+    a, b = start.mean(axis=0)[None], goal.mean(axis=0)[None]
+    return np.array([n * geodesic_lengths(best > c, spacing_m, spacing_m, a, b)[0] / straight
+                     for c in clearances_m])

@@ -1,0 +1,58 @@
+"""How close to its obstacles a rigid team must drive to match the paper on each scenario.
+
+For each scenario file it prints the per-robot shortest-path ratio of
+``testbed.reachability.check_scenario_map`` (robots free to part) and the rigid-team estimate
+of ``testbed.reachability.team_clearance_ratios`` at several clearances, beside the paper's
+ratio. A clearance whose estimate exceeds the paper's ratio is one at which no team can
+match the paper on that map.
+
+Run: ``python scripts/clearance_profile.py [scenarios/*.toml] [--clearance 1.0 1.2 ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from testbed.errors import TestbedError
+from testbed.paper import paper_ratio
+from testbed.reachability import check_scenario_map, team_clearance_ratios
+from testbed.scenario import load_scenario
+from testbed.world import build_world
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("scenarios", nargs="*", type=Path,
+                   default=sorted((ROOT / "scenarios").glob("*.toml")))
+    p.add_argument("--clearance", nargs="+", type=float, default=[1.0, 1.1, 1.2, 1.3, 1.5])
+    p.add_argument("--spacing", type=float, default=0.125, help="grid of the team's centre [m]")
+    a = p.parse_args(argv)
+    head = " | ".join(f"team, {c:g} m" for c in a.clearance)
+    print(f"| scenario | per robot, threshold | {head} | paper |")
+    print("| --- | --- | " + " | ".join("---" for _ in a.clearance) + " | --- |")
+    for path in a.scenarios:
+        try:
+            world = build_world(load_scenario(path))
+        except TestbedError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        sc = world.scenario
+        team = team_clearance_ratios(world.nearest, world.elevation.extent,
+                                     world.layout.offsets, sc.team.initial, sc.team.target,
+                                     a.clearance, spacing_m=a.spacing)
+        try:
+            paper = f"{paper_ratio(sc.name):.3f}"
+        except KeyError:  # not one of the paper's scenarios
+            paper = "-"
+        cells = " | ".join(f"{r:.3f}" for r in team)
+        print(f"| {sc.name} | {check_scenario_map(world).shortest_ratio:.3f} | {cells} | "
+              f"{paper} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
