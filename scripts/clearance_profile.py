@@ -37,13 +37,16 @@ def main(argv: list[str] | None = None) -> int:
     for path in a.scenarios:
         try:
             world = build_world(load_scenario(path))
+            sc = world.scenario
+            team = team_clearance_ratios(world.nearest, world.elevation.extent,
+                                         world.layout.offsets, sc.team.initial,
+                                         sc.team.target, a.clearance, spacing_m=a.spacing)
         except TestbedError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        sc = world.scenario
-        team = team_clearance_ratios(world.nearest, world.elevation.extent,
-                                     world.layout.offsets, sc.team.initial, sc.team.target,
-                                     a.clearance, spacing_m=a.spacing)
+        except ValueError as exc:
+            print(f"error: {path}: {exc}", file=sys.stderr)
+            return 2
         try:
             paper = f"{paper_ratio(sc.name):.3f}"
         except KeyError:  # not one of the paper's scenarios

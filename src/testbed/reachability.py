@@ -155,7 +155,8 @@ def _symmetry_order(offsets: np.ndarray, tol_m: float = 1e-6) -> int:
 def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float],
                           offsets: np.ndarray, start: np.ndarray, goal: np.ndarray,
                           clearances_m: Sequence[float], spacing_m: float = 0.25,
-                          yaw_step_deg: float = 1.5) -> np.ndarray:
+                          yaw_step_deg: float = 1.5, max_points: int = 4_000_000
+                          ) -> np.ndarray:
     """Lower-bound estimates of a rigid team's path ratio, one per clearance.
 
     A team whose robots sit at ``offsets`` (N, 2) on a rigid object drives from the robot
@@ -182,9 +183,14 @@ def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float
         clearances_m: Clearances to evaluate, in [m].
         spacing_m: Grid spacing of the robots' mean, in [m].
         yaw_step_deg: Yaw sampling, in [deg].
+        max_points: Largest grid to search.
 
     Returns:
         (len(clearances_m),) ratios.
+
+    Raises:
+        ValueError: For a non-positive spacing or yaw step, or a grid of more than
+            ``max_points`` points.
     """
     offsets, start, goal = (np.asarray(a, dtype=float) for a in (offsets, start, goal))
     if spacing_m <= 0.0 or yaw_step_deg <= 0.0:
@@ -192,6 +198,9 @@ def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float
     rel = offsets - offsets.mean(axis=0)
     xs = np.arange(0.0, extent_m[0] + 1e-9, spacing_m)
     ys = np.arange(0.0, extent_m[1] + 1e-9, spacing_m)
+    if xs.size * ys.size > max_points:
+        raise ValueError(f"a {xs.size} x {ys.size} grid is too large to search (at most "
+                         f"{max_points:,} points): use a larger spacing")
     grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     span = 360.0 / _symmetry_order(offsets)
     best = np.zeros(grid.shape[0])  # over yaws, the largest smallest robot clearance
