@@ -70,6 +70,8 @@ def test_sweep_counts_and_writes(tmp_path) -> None:  # noqa: ANN001
 
 
 def test_sweep_cli_rejects_zero_maps(tmp_path, capsys) -> None:  # noqa: ANN001
-    assert main(["--maps", "0", "--out", str(tmp_path)]) == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["--maps", "0", "--out", str(tmp_path)])
+    assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--maps" in err[0]

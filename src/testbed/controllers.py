@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +41,16 @@ def controller_from_dict(data: Any, where: str) -> Controller:
             raise ControllerFileError(f"{where}: unknown APF parameter {unknown[0]!r} "
                                       f"(valid: {', '.join(sorted(valid))})")
         try:
-            return APFController(**{k: float(v) for k, v in params.items()})
-        except (TypeError, ValueError):
+            values = {k: float(v) for k, v in params.items()}
+        except (TypeError, ValueError, OverflowError):
             raise ControllerFileError(f"{where}: APF parameters must be numbers") from None
+        for k, v in values.items():
+            if not math.isfinite(v) or v < 0.0:
+                raise ControllerFileError(f"{where}: APF parameter {k!r} must be finite and "
+                                          f"non-negative, got {v}")
+        if values.get("influence_m", 1.0) <= values.get("margin_m", 0.0):
+            raise ControllerFileError(f"{where}: APF 'influence_m' must exceed 'margin_m'")
+        return APFController(**values)
     if kind == "gfs":
         from testbed.gfs import gfs_from_dict
 
@@ -77,4 +85,7 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ControllerFileError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ControllerFileError(f"{path}: not a controller file (JSON nested too deeply)"
+                                  ) from None
     return controller_from_dict(data, str(path)), str(path)

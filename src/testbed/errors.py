@@ -23,6 +23,10 @@ class ControllerFileError(TestbedError):
     """A controller file is missing, unreadable or invalid."""
 
 
+class OutputError(TestbedError):
+    """An output path cannot be created or written."""
+
+
 def read_text_file(path: Path, error: type[TestbedError], what: str, hint: str = "") -> str:
     """A text file's contents, or `error` with one line naming the problem.
 

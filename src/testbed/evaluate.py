@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -11,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import run_cli
+from testbed.cli import ArgParser, prepare_out_dir, run_cli
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
 from testbed.metrics import episode_metrics
@@ -54,6 +53,7 @@ def evaluate(scenario_paths: list[Path], controller_arg: str | None, physics: st
     """
     controller, source = load_controller(controller_arg)
     worlds = [build_world(load_scenario(p)) for p in scenario_paths]
+    prepare_out_dir(out)  # before the episodes, so a bad --out costs nothing
     results = []
     for world in worlds:  # episodes of different worlds may differ in team size or timing
         results.extend(run_episodes([world], controller, physics, exact_energy=True))
@@ -89,7 +89,7 @@ def format_row(m: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    parser = argparse.ArgumentParser(prog="python -m testbed.evaluate", description=__doc__)
+    parser = ArgParser(prog="python -m testbed.evaluate", description=__doc__)
     parser.add_argument("--scenario", type=Path, action="append",
                         help="scenario TOML file (repeatable; default: the paper's five)")
     parser.add_argument("--controller", default=None,

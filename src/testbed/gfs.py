@@ -16,6 +16,7 @@ rule fires, a FIS outputs 0 speed (that robot's term of the command vanishes).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -144,7 +145,11 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
     if (not isinstance(genome, list) or len(genome) != N_GENES
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in genome)):
         raise ControllerFileError(f"{where}: 'genome' must be a list of {N_GENES} numbers")
-    g = np.asarray(genome, dtype=float)
+    try:
+        g = np.asarray(genome, dtype=float)
+    except OverflowError:
+        raise ControllerFileError(f"{where}: genome genes must be finite and in [0, 1]"
+                                  ) from None
     if not np.isfinite(g).all() or g.min() < 0 or g.max() > 1:
         raise ControllerFileError(f"{where}: genome genes must be finite and in [0, 1]")
     raw = data.get("universes", {})
@@ -155,8 +160,8 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
                                   f"(valid: {', '.join(sorted(valid))})")
     try:
         universes = Universes(**{k: float(v) for k, v in raw.items()})
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ControllerFileError(f"{where}: universes must be numbers") from None
-    if min(universes.__dict__.values()) <= 0:
-        raise ControllerFileError(f"{where}: universes must be positive")
+    if not all(math.isfinite(v) and v > 0 for v in universes.__dict__.values()):
+        raise ControllerFileError(f"{where}: universes must be finite and positive")
     return GFSController(g, universes)

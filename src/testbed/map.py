@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from testbed.cli import run_cli
+from testbed.cli import ArgParser, prepare_out_dir, run_cli
 from testbed.scenario import load_scenario
 from testbed.world import build_world
 
@@ -42,12 +41,13 @@ def write_maps(scenario_path: Path, out: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    parser = argparse.ArgumentParser(prog="python -m testbed.map", description=__doc__)
+    parser = ArgParser(prog="python -m testbed.map", description=__doc__)
     parser.add_argument("scenario", type=Path, help="scenario TOML file")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     args = parser.parse_args(argv)
 
     def body() -> int:
+        prepare_out_dir(args.out)
         for path in write_maps(args.scenario, args.out):
             print(path)
         return 0

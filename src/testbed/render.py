@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
-import argparse
 import ctypes.util
 import os
 import sys
 from pathlib import Path
 
+from testbed.cli import ArgParser, int_at_least, positive_float, prepare_out_file, run_cli
 from testbed.errors import TestbedError
 
 _GL_LIBS = {  # MUJOCO_GL value -> (shared library to look for, Debian packages)
     "egl": ("EGL", "libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri"),
     "osmesa": ("OSMesa", "libosmesa6"),
 }
+
+
+VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")  # containers that take libx264
 
 
 class RenderError(TestbedError):
@@ -43,7 +46,7 @@ def configure_gl() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python -m testbed.render", description=__doc__)
+    p = ArgParser(prog="python -m testbed.render", description=__doc__)
     p.add_argument("--scenario", type=Path, required=True, help="scenario TOML file")
     p.add_argument("--controller", default=None,
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
@@ -51,19 +54,19 @@ def main(argv: list[str] | None = None) -> int:
                    help="replay this history.npz from `evaluate` instead of simulating")
     p.add_argument("--physics", choices=("mujoco", "kinematic"), default="mujoco")
     p.add_argument("--camera", choices=("chase", "top"), default="chase")
-    p.add_argument("--fps", type=int, default=20)
-    p.add_argument("--speed", type=float, default=4.0,
+    p.add_argument("--fps", type=int_at_least(1), default=20)
+    p.add_argument("--speed", type=positive_float, default=4.0,
                    help="simulated seconds per video second (default 4)")
-    p.add_argument("--max-seconds", type=float, default=None,
+    p.add_argument("--max-seconds", type=positive_float, default=None,
                    help="render at most this much simulated time")
-    p.add_argument("--width", type=int, default=960)
-    p.add_argument("--height", type=int, default=544)
+    p.add_argument("--width", type=int_at_least(16), default=960)
+    p.add_argument("--height", type=int_at_least(16), default=544)
     p.add_argument("--out", type=Path, required=True, help="output .mp4")
     args = p.parse_args(argv)
 
-    from testbed.cli import run_cli
 
     def body() -> int:
+        prepare_out_file(args.out, VIDEO_SUFFIXES)
         configure_gl()
         from testbed.video import render_video
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import subprocess
@@ -12,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import run_cli
+from testbed.cli import ArgParser, prepare_out_dir, run_cli
 from testbed.controller import APFController
 from testbed.controllers import load_controller
 from testbed.episode import run_episode
@@ -84,7 +83,7 @@ def write_report(controller_arg: str | None, out: Path,
     """
     controller, source = load_controller(controller_arg)
     paths = scenario_paths or default_scenarios()
-    out.mkdir(parents=True, exist_ok=True)
+    prepare_out_dir(out)
     rows, all_metrics, seen_terrain = [], {}, {}
     for path in paths:
         world = build_world(load_scenario(path))
@@ -153,7 +152,7 @@ def write_report(controller_arg: str | None, out: Path,
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python -m testbed.report", description=__doc__)
+    p = ArgParser(prog="python -m testbed.report", description=__doc__)
     p.add_argument("--controller", default=None,
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
     p.add_argument("--scenario", type=Path, action="append",

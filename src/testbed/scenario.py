@@ -220,6 +220,11 @@ def _table(parent: dict[str, Any], key: str, where: str, required: bool = True) 
     return value
 
 
+MAX_SUBSTEPS = 10_000  # physics steps per control step
+MAX_SETTLE_STEPS = 1_000_000  # physics steps of the settling phase
+MAX_CONTROL_STEPS = 200_000  # control steps of one episode (its history is kept in memory)
+
+
 def _number(table: dict[str, Any], key: str, where: str, default: float | None = None,
             positive: bool = False, nonnegative: bool = False) -> float:
     if key not in table:
@@ -499,6 +504,16 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ScenarioError(f"[simulation]: control_dt_s ({sim.control_dt_s:g}) must be a whole "
                             f"multiple of timestep_s ({sim.timestep_s:g})")
+    if round(ratio) > MAX_SUBSTEPS:
+        raise ScenarioError(f"[simulation]: {round(ratio)} physics steps per control step "
+                            f"(control_dt_s / timestep_s) is more than {MAX_SUBSTEPS:,}")
+    if sim.settle_s / sim.timestep_s > MAX_SETTLE_STEPS:
+        raise ScenarioError(f"[simulation]: settle_s ({sim.settle_s:g}) is more than "
+                            f"{MAX_SETTLE_STEPS:,} physics steps")
+    if limits.max_time_s / sim.control_dt_s > MAX_CONTROL_STEPS:
+        raise ScenarioError(f"[limits]: max_time_s ({limits.max_time_s:g}) is more than "
+                            f"{MAX_CONTROL_STEPS:,} control steps of {sim.control_dt_s:g} s "
+                            "(an episode's history is kept in memory)")
 
     description = _string(data, "description", "scenario", default="")
     return Scenario(name=name, terrain=terrain, traversability=traversability,

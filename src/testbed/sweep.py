@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -11,7 +10,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import binomtest
 
-from testbed.cli import run_cli
+from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
 from testbed.controller import APFController
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
@@ -58,6 +57,7 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
     if n_maps < 1:
         raise TestbedError(f"--maps must be at least 1, got {n_maps}")
     controller, source = load_controller(controller_arg)
+    prepare_out_dir(out)  # before the episodes, so a bad --out costs nothing
     maps = [generate(seed + i, spec) for i in range(n_maps)]
     rows: dict[str, list[dict[str, Any]]] = {"trained": [], "apf": []}
     for label, ctrl in (("trained", controller), ("apf", APFController())):
@@ -101,11 +101,11 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python -m testbed.sweep", description=__doc__)
+    p = ArgParser(prog="python -m testbed.sweep", description=__doc__)
     p.add_argument("--controller", default=None,
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
-    p.add_argument("--maps", type=int, default=50, help="number of generated maps")
-    p.add_argument("--seed", type=int, default=1000, help="seed of the first map")
+    p.add_argument("--maps", type=int_at_least(1), default=50, help="number of generated maps")
+    p.add_argument("--seed", type=int_at_least(0), default=1000, help="seed of the first map")
     p.add_argument("--physics", choices=BACKENDS, default="mujoco")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)

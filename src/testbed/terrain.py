@@ -69,16 +69,50 @@ class ElevationMap:
                 + ty * ((1 - tx) * z[r1, c0] + tx * z[r1, c1]))
 
 
+MAX_CELLS = 25_000_000  # largest map, in cells
+MAX_ABS_ELEVATION_M = 1e6  # largest |elevation| accepted, in [m] (Olympus Mons: 2.2e4)
+
+
 def grid_shape(size_m: tuple[float, float], resolution_m: float) -> tuple[int, int]:
     """(ny, nx) of a generated map: cell centres from 0 to size inclusive."""
-    nx = int(round(size_m[0] / resolution_m)) + 1
-    ny = int(round(size_m[1] / resolution_m)) + 1
+    cells = (size_m[0] / resolution_m, size_m[1] / resolution_m)
+    if not all(math.isfinite(c) and c < MAX_CELLS for c in cells):
+        raise TerrainError(f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m is "
+                           f"too large (limit {MAX_CELLS // 1_000_000}M cells)")
+    nx = int(round(cells[0])) + 1
+    ny = int(round(cells[1])) + 1
     if nx < 3 or ny < 3:
         raise TerrainError(f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m has "
                            "fewer than 3 cells a side")
-    if nx * ny > 25_000_000:
-        raise TerrainError(f"map of {nx} x {ny} cells is too large (limit 25M cells)")
+    if nx * ny > MAX_CELLS:
+        raise TerrainError(f"map of {nx} x {ny} cells is too large (limit "
+                           f"{MAX_CELLS // 1_000_000}M cells)")
     return ny, nx
+
+
+def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> ElevationMap:
+    """The map, if its size, cell size and elevations are within what the testbed handles.
+
+    Raises:
+        TerrainError: For more than MAX_CELLS cells, a cell size that is not finite or is
+            under 1 mm, an elevation beyond MAX_ABS_ELEVATION_M, or (with ``nodata``
+            False, for generated maps) a non-finite one.
+    """
+    ny, nx = em.shape
+    if nx * ny > MAX_CELLS:
+        raise TerrainError(f"{where}: map of {nx} x {ny} cells is too large (limit "
+                           f"{MAX_CELLS // 1_000_000}M cells)")
+    if not all(math.isfinite(d) and d >= 1e-3 for d in (em.dx, em.dy)):
+        raise TerrainError(f"{where}: cell size {em.dx:g} x {em.dy:g} m is not usable "
+                           "(finite and at least 1 mm)")
+    finite = np.isfinite(em.elevation)
+    if not nodata and not finite.all():
+        raise TerrainError(f"{where}: the generated elevations are not finite (too large?)")
+    z = em.elevation[finite]
+    if z.size and float(np.abs(z).max()) > MAX_ABS_ELEVATION_M:
+        raise TerrainError(f"{where}: elevations beyond +-{MAX_ABS_ELEVATION_M:g} m "
+                           f"(largest {float(np.abs(z).max()):.3g} m)")
+    return em
 
 
 def fbm_surface(shape: tuple[int, int], dx: float, dy: float, spec: FbmSpec) -> np.ndarray:
@@ -201,7 +235,7 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
         The elevation map.
     """
     import rasterio
-    from rasterio.errors import RasterioIOError
+    from rasterio.errors import RasterioError, RasterioIOError
     from rasterio.windows import Window
 
     if not path.exists():
@@ -220,7 +254,13 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
                 raise TerrainError(f"{path}: window {list(window)} exceeds the raster "
                                    f"({ds.width} x {ds.height} pixels)")
             win = Window(col, row, width, height)
-        data = ds.read(band, window=win, masked=True).astype(float)
+        if ds.dtypes[band - 1].startswith("complex"):
+            raise TerrainError(f"{path}: band {band} holds complex numbers, not elevations")
+        try:
+            data = ds.read(band, window=win, masked=True).astype(float)
+        except RasterioError as exc:
+            raise TerrainError(f"{path}: cannot read the raster "
+                               f"({str(exc).splitlines()[0]})") from None
         transform = ds.window_transform(win) if win is not None else ds.transform
         crs = ds.crs
         scale = ds.scales[band - 1] if ds.scales else 1.0
@@ -234,12 +274,19 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
     if not np.isfinite(elevation).any():
         raise TerrainError(f"{path}: DEM has no valid (non-NoData) cells")
     px, py = abs(transform.a), abs(transform.e)
+    if not (px > 0 and py > 0 and math.isfinite(px) and math.isfinite(py)):
+        raise TerrainError(f"{path}: DEM has a zero or non-finite pixel size ({px} x {py})")
     if crs is None:
         raise TerrainError(f"{path}: DEM has no coordinate reference system")
     if crs.is_geographic:
         radius = body_radius_m(crs)
         ny, nx = elevation.shape
         lat0 = transform.f + transform.e * ny / 2
+        lats = (transform.f, transform.f + transform.e * ny)
+        if max(abs(v) for v in lats) > 90.0 or abs(lat0) >= 89.0:
+            raise TerrainError(f"{path}: latitudes {min(lats):.4f}..{max(lats):.4f} deg are "
+                               "outside -90..90 or too close to a pole for the "
+                               "equirectangular projection (|lat| < 89 deg at the centre)")
         dx = radius * math.cos(math.radians(lat0)) * math.radians(px)
         dy = radius * math.radians(py)
         kind = f"geographic, R = {radius:.0f} m, lat0 = {lat0:.4f} deg"
@@ -261,15 +308,17 @@ def build_elevation(spec: TerrainSpec) -> ElevationMap:
         assert spec.fbm is not None
         shape = grid_shape(spec.size_m, spec.resolution_m)
         z = fbm_surface(shape, spec.resolution_m, spec.resolution_m, spec.fbm)
-        return ElevationMap(z, spec.resolution_m, spec.resolution_m, source="fbm")
+        return check_elevation(ElevationMap(z, spec.resolution_m, spec.resolution_m,
+                                            source="fbm"), "[terrain]", nodata=False)
     if spec.source == "features":
         shape = grid_shape(spec.size_m, spec.resolution_m)
         res = spec.resolution_m
         base = (fbm_surface(shape, res, res, spec.fbm) if spec.fbm is not None
                 else np.zeros(shape))
         z = base + feature_surface(shape, res, res, spec.features)
-        return ElevationMap(z, res, res, source="features")
+        return check_elevation(ElevationMap(z, res, res, source="features"), "[terrain]",
+                               nodata=False)
     assert spec.path is not None
     if spec.source == "file":
-        return load_npy(spec.path, spec.resolution_m)
-    return load_dem(spec.path, spec.window, spec.band)
+        return check_elevation(load_npy(spec.path, spec.resolution_m), str(spec.path))
+    return check_elevation(load_dem(spec.path, spec.window, spec.band), str(spec.path))

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.checkpoint import atomic_write_json, atomic_write_text
-from testbed.cli import run_cli
+from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
 from testbed.errors import TestbedError
 from testbed.evaluate import scenarios_dir
 from testbed.executors import EXECUTOR_NAMES, make_executor
@@ -94,8 +94,9 @@ class Progress:
     def __init__(self, total: int, start: int = 0) -> None:
         from tqdm import tqdm
 
+        # shown after a second, so that an input error raised at once prints only itself
         self.bar = tqdm(total=total + 1, initial=start, unit="gen", dynamic_ncols=True,
-                        file=sys.stderr, desc="training")
+                        file=sys.stderr, desc="training", delay=1.0)
 
     def __call__(self, rec: GenerationRecord) -> None:
         """Update after a generation."""
@@ -160,17 +161,23 @@ def train(args: argparse.Namespace) -> Path:
             args.init = saved["settings"].get("init", "expert")
             penalties = Penalties(**saved["settings"].get("penalties", {}))
             config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
-                ("generations", args.generations), ("stall_generations", args.stall)) if v}})
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+                ("generations", args.generations), ("stall_generations", args.stall))
+                if v is not None}})
+        except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
             raise RunError(f"{settings_path}: corrupt run settings ({type(exc).__name__}: "
                            f"{exc})") from None
     else:
         scenarios = _scenario_list(args.scenarios)
         penalties = parse_penalties(args.penalty)
-        config = GAConfig(population=args.population, generations=args.generations or 100,
-                          stall_generations=args.stall or 20, seed=args.seed,
-                          chunk_size=args.chunk_size)
-        run_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            config = GAConfig(
+                population=args.population,
+                generations=100 if args.generations is None else args.generations,
+                stall_generations=20 if args.stall is None else args.stall, seed=args.seed,
+                chunk_size=args.chunk_size)
+        except ValueError as exc:
+            raise SettingError(str(exc)) from None
+        prepare_out_dir(run_dir)
         atomic_write_json(settings_path, {"settings": {**_run_settings(args, scenarios),
                                                        "init": args.init,
                                                        "penalties": asdict(penalties)},
@@ -182,8 +189,10 @@ def train(args: argparse.Namespace) -> Path:
     progress = Progress(config.generations)
     with make_executor(args.executor, args.workers) as executor:
         try:
-            init = None if resume else initial_population(
-                config.population, config.seed, seeded=args.init == "expert")
+            # on resume the checkpoint's population wins; without a checkpoint yet, the run
+            # starts again from the first generation it was set up with
+            init = initial_population(config.population, config.seed,
+                                      seeded=args.init == "expert")
             result = run_ga(config, N_GENES, objective, executor=executor, run_dir=run_dir,
                             resume=resume, initial_population=init, on_generation=progress)
         finally:
@@ -230,18 +239,19 @@ def _export_matlab(genome, universes, run_dir: Path) -> None:  # noqa: ANN001
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python -m testbed.train", description=__doc__)
+    p = ArgParser(prog="python -m testbed.train", description=__doc__)
     p.add_argument("--scenarios", nargs="+", help="scenario files or names in scenarios/ "
                    f"(default: {' '.join(DEFAULT_TRAINING)})")
     p.add_argument("--physics", choices=BACKENDS, default="mujoco")
     p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (process, ray)")
-    p.add_argument("--population", type=int, default=64)
-    p.add_argument("--generations", type=int, default=None, help="default 100")
-    p.add_argument("--stall", type=int, default=None,
+    p.add_argument("--workers", type=int_at_least(1), default=None,
+                   help="worker processes (process, ray)")
+    p.add_argument("--population", type=int_at_least(2), default=64)
+    p.add_argument("--generations", type=int_at_least(0), default=None, help="default 100")
+    p.add_argument("--stall", type=int_at_least(1), default=None,
                    help="stop after this many generations without improvement (default 20)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--chunk-size", type=int, default=GAConfig.chunk_size,
+    p.add_argument("--seed", type=int_at_least(0), default=0)
+    p.add_argument("--chunk-size", type=int_at_least(1), default=GAConfig.chunk_size,
                    help="most genomes per lockstep batch (memory bound; a generation is split "
                         "into at least one batch per worker; results do not depend on it; "
                         f"default {GAConfig.chunk_size})")

@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage
 
+from testbed.errors import TerrainError
 from testbed.terrain import ElevationMap
 
 _DEGENERATE = 1e-12  # relative determinant below which patch points are collinear [-]
@@ -184,7 +185,14 @@ def analyze(elevation: ElevationMap, patch_half_width: int = 2,
 
     Returns:
         The traversability map.
+
+    Raises:
+        TerrainError: If the patch is larger than the map.
     """
+    if 2 * patch_half_width + 1 > min(elevation.shape):
+        raise TerrainError(f"[traversability]: a patch of {2 * patch_half_width + 1} cells "
+                           f"(L = {patch_half_width}) is larger than the "
+                           f"{elevation.shape[1]} x {elevation.shape[0]} cell map")
     slope = slope_map(elevation, patch_half_width)
     with np.errstate(invalid="ignore"):
         traversable = np.isfinite(slope) & (slope < max_slope_deg)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,6 +17,7 @@ from testbed.plots import ROBOT_COLOURS
 from testbed.scenario import load_scenario
 from testbed.world import World, build_world
 
+MAX_PIXELS = 8192  # largest video side [px]
 _TRAVERSABLE_RGB = (196, 160, 122)  # sand [0-255]
 _OBSTACLE_RGB = (70, 45, 40)  # dark rock [0-255]
 _TRAIL_EVERY_S = 0.5  # spacing of trail points [s]
@@ -71,6 +73,17 @@ def load_history(path: Path, world: World) -> dict[str, np.ndarray]:
     if hist["robot_pos"].ndim != 3 or hist["robot_pos"].shape[1] != world.n_robots:
         raise HistoryError(f"{path}: history has {hist['robot_pos'].shape[1:2]} robots, the "
                            f"scenario {world.n_robots}")
+    n = hist["t"].shape[0] if hist["t"].ndim == 1 else -1
+    shapes = {"t": (n,), "robot_pos": (n, world.n_robots, 3), "box_pos": (n, 3),
+              "box_quat": (n, 4)}
+    for key, shape in shapes.items():
+        if n < 1 or hist[key].shape != shape:
+            raise HistoryError(f"{path}: '{key}' has shape {hist[key].shape}, expected {shape} "
+                               f"(one row per sample, at least one sample)")
+        if not (np.issubdtype(hist[key].dtype, np.number) and np.isfinite(hist[key]).all()):
+            raise HistoryError(f"{path}: '{key}' must hold finite numbers")
+    if (np.diff(hist["t"]) <= 0).any():
+        raise HistoryError(f"{path}: sample times 't' must increase")
     return hist
 
 
@@ -107,7 +120,11 @@ def frames(world: World, hist: dict[str, np.ndarray], camera: str, fps: int, spe
     trail_stride = max(1, int(round(_TRAIL_EVERY_S / dt)))
     colours = [np.array(_rgb(ROBOT_COLOURS[i % len(ROBOT_COLOURS)]))
                for i in range(world.n_robots)]
-    with mujoco.Renderer(model, height, width) as renderer:
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except mujoco.FatalError as exc:
+        raise TestbedError(f"cannot render {width} x {height} px here ({exc})") from None
+    with renderer:
         for k in range(0, max(end, 1), stride):
             data.qpos[qadr:qadr + 3] = hist["box_pos"][k]
             data.qpos[qadr + 3:qadr + 7] = hist["box_quat"][k]
@@ -134,8 +151,13 @@ def render_video(scenario: Path, out: Path, controller: str | None = None,
     import imageio.v2 as imageio
     from tqdm import tqdm
 
-    if fps <= 0 or speed <= 0 or width < 16 or height < 16:
-        raise TestbedError("--fps and --speed must be positive and the size at least 16 px")
+    if not (fps > 0 and math.isfinite(speed) and speed > 0):
+        raise TestbedError("--fps and --speed must be finite and positive")
+    if not (16 <= width <= MAX_PIXELS and 16 <= height <= MAX_PIXELS):
+        raise TestbedError(f"the video size must be 16 to {MAX_PIXELS} px a side, got "
+                           f"{width} x {height}")
+    if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
+        raise TestbedError(f"--max-seconds must be finite and positive, got {max_seconds}")
     world = build_world(load_scenario(scenario))
     hist = load_history(history, world) if history else simulate_history(world, controller,
                                                                          physics)
