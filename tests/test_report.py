@@ -26,12 +26,13 @@ def test_report_writes_figures_summary_and_metrics(write_scenario, flat_doc, tmp
         assert (out / "flat" / label / "history.npz").is_file()
     text = summary.read_text()
     rows = [r for r in text.splitlines() if r.startswith("| flat |")]
-    assert len(rows) == 3  # the controller, the APF baseline, the shortest paths
-    assert "shortest collision-free paths" in rows[2]
+    assert len(rows) == 4  # the controller, the APF baseline, the shortest paths (2)
+    assert "shortest collision-free paths" in rows[2] and "rigid team" in rows[3]
     metrics = json.loads((out / "metrics.json").read_text())
-    assert {"flat/trained", "flat/apf", "flat/shortest_ratio"} <= set(metrics)
+    assert {"flat/trained", "flat/apf", "flat/shortest_ratio", "flat/team_ratio"} <= set(metrics)
     assert metrics["flat/apf"]["meets_paper"] is None  # not one of the paper's scenarios
     assert metrics["flat/shortest_ratio"] > 1.0  # the disc sits on the straight paths
+    assert 0.9 < metrics["flat/team_ratio"] < 2.0  # a path exists
     assert "apf" in text and "versions:" in text
 
 

@@ -19,10 +19,10 @@ from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import episode_metrics
 from testbed.paper import PAPER, paper_ratio
-from testbed.reachability import check_scenario_map
+from testbed.reachability import check_scenario_map, team_clearance_ratios
 from testbed.scenario import load_scenario
 from testbed.train import package_versions
-from testbed.world import build_world
+from testbed.world import World, build_world
 
 
 def meets_paper(m: dict[str, Any], max_tilt_deg: float) -> bool | None:
@@ -61,6 +61,29 @@ def _optimum_row(name: str, ratio: float, straight: float) -> str:
                 + "- | " * 7 + "- |")
     return (f"| {name} | shortest collision-free paths | - | no | {ratio * straight:.2f} | "
             f"{ratio:.3f} | >= 1 | - | - | - | 0 | - | - |")
+
+
+def _team_row(name: str, ratio: float, straight: float, clearance_m: float) -> str:
+    label = f"rigid team, {clearance_m:g} m clearance (estimate)"
+    if not math.isfinite(ratio):  # NaN: map too large to search; inf: no path
+        path = "not computed" if math.isnan(ratio) else "none"
+        return f"| {name} | {label} | - | - | {path} | " + "- | " * 7 + "- |"
+    return (f"| {name} | {label} | - | no | {ratio * straight:.2f} | {ratio:.3f} | "
+            f"> {clearance_m:g} | - | - | - | 0 | - | - |")
+
+
+def team_ratio(world: World) -> float:
+    """The rigid-team path estimate at the collision threshold (see
+    :func:`testbed.reachability.team_clearance_ratios`); NaN where the map is too large to
+    search on a grid of half its cell size (at least 0.25 m)."""
+    sc = world.scenario
+    spacing = max(0.25, 0.5 * min(world.tmap.dx, world.tmap.dy))
+    try:
+        return float(team_clearance_ratios(
+            world.nearest, world.elevation.extent, world.layout.offsets, sc.team.initial,
+            sc.team.target, [sc.limits.collision_threshold_m], spacing_m=spacing)[0])
+    except ValueError:
+        return math.nan
 
 
 def _render(scenario: Path, history: Path, out: Path) -> None:
@@ -105,6 +128,10 @@ def write_report(controller_arg: str | None, out: Path,
         optimum = check_scenario_map(world).shortest_ratio
         all_metrics[f"{name}/shortest_ratio"] = optimum
         rows.append(_optimum_row(name, optimum, m["straight_line_total_m"]))
+        team = team_ratio(world)
+        all_metrics[f"{name}/team_ratio"] = team
+        rows.append(_team_row(name, team, m["straight_line_total_m"],
+                              world.scenario.limits.collision_threshold_m))
         if name in PAPER:
             rows.append(_paper_row(name))
     (out / "metrics.json").write_text(json.dumps(_json_safe(all_metrics), indent=2) + "\n")
@@ -136,6 +163,10 @@ def write_report(controller_arg: str | None, out: Path,
         "* shortest collision-free paths: each robot's shortest path keeping the collision "
         "threshold (a 32-direction grid geodesic, high by at most 1.3%), summed; no "
         "controller can do better by more than that error",
+        "* rigid team: the robots bolted to the object, every one more than the collision "
+        "threshold from obstacles; N times the shortest path of their mean through the points "
+        "where some yaw is clear (testbed.reachability.team_clearance_ratios), an estimate "
+        "that sees gaps too narrow for the object",
         "",
         header,
         "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",
