@@ -97,7 +97,7 @@ def test_gfs_episodes_do_not_depend_on_their_batch(write_scenario, flat_doc, fla
     """
     flat_doc["terrain"]["features"] = [
         {"shape": "disc", "center": [12.0, 12.0], "radius": 1.5, "height_m": 1.5},
-        {"shape": "disc", "center": [16.0, 17.0], "radius": 1.0, "height_m": 1.5}]
+        {"shape": "disc", "center": [14.0, 17.0], "radius": 1.0, "height_m": 1.5}]
     other = build_world(load_scenario(write_scenario(flat_doc)))
     genomes = initial_population(4, seed=2)
     worlds = [flat_world, other, other, flat_world]

@@ -110,7 +110,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     stay decentralized.
 
     Termination, checked at every control step in this order: physics failure, a robot off
-    the map, a robot within the collision threshold of an obstacle, every robot within
+    the map, a robot within the collision threshold of an obstacle cell's centre or on such
+    a cell, every robot within
     tolerance of its target (success), the stall rule, the time limit. The loop has a step
     cap of ``ceil(max_time_s / control_dt_s)``.
 
@@ -138,6 +139,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     goals = _static_targets(worlds)
     goal_centre = goals.mean(axis=1)  # (B, 2)
     extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
+    half_cell = np.array([(w.tmap.dx / 2, w.tmap.dy / 2) for w in worlds])  # (B, 2) [m]
     max_steps = int(math.ceil(float(max_time.max()) / dt - 1e-9))
     cap_t = max_steps + 1
 
@@ -171,7 +173,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         hist_pos[k], hist_box[k], hist_quat[k] = state.robot_pos, state.box_pos, state.box_quat
         hist_dobs[k, live], hist_energy[k] = obs.obstacle_distance, state.energy_j
         collided = np.zeros(b_n, dtype=bool)
-        collided[live] = (obs.obstacle_distance <= thr[live, None]).any(axis=1)
+        # within the threshold of an obstacle cell's centre, or on the cell itself (which
+        # matters only for cells wider than the threshold): the nearest centre of a point in
+        # a cell is that cell's
+        off = np.abs(obs.obstacle - obs.position)  # NaN where the map has no obstacle
+        on_cell = ((off[..., 0] <= half_cell[live, 0, None])
+                   & (off[..., 1] <= half_cell[live, 1, None]))
+        collided[live] = ((obs.obstacle_distance <= thr[live, None]) | on_cell).any(axis=1)
         # success is judged against each robot's own final target, whatever it steers to
         gap = state.robot_pos[..., :2] - goals
         err = np.hypot(gap[..., 0], gap[..., 1])

@@ -108,6 +108,9 @@ def obstacle_distance_figure(result: EpisodeResult, world: World, path: Path) ->
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to nearest obstacle [m]")
     ax.set_ylim(bottom=0)
+    if not np.isfinite(result.obstacle_distance).any():
+        ax.text(0.5, 0.5, "no obstacles on the map", transform=ax.transAxes, ha="center")
+        ax.set_xlim(0.0, max(float(result.time_s), 1.0))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{sc.name}: nearest-obstacle distance")

@@ -90,6 +90,14 @@ def _worlds(paths: tuple[str, ...]) -> list[World]:
     return _WORLDS[paths]
 
 
+def _batch_groups(worlds: list[World]) -> list[list[int]]:
+    """Indices of the worlds that can run in one lockstep batch, in first-seen order."""
+    groups: dict[tuple, list[int]] = {}
+    for j, w in enumerate(worlds):
+        groups.setdefault((w.n_robots, w.scenario.simulation), []).append(j)
+    return list(groups.values())
+
+
 @dataclass(frozen=True)
 class TrainingObjective:
     """Picklable fitness of a chunk of genomes: every genome on every scenario, in lockstep.
@@ -109,13 +117,24 @@ class TrainingObjective:
     stall: StallRule | None = field(default_factory=StallRule)
 
     def episodes(self, genomes: np.ndarray) -> tuple[list[World], list[EpisodeResult]]:
-        """Run every genome on every scenario; results are genome-major."""
+        """Run every genome on every scenario; results are genome-major.
+
+        Scenarios that can share a lockstep batch (the same team size and [simulation]
+        settings; usually all of them) run in one.
+        """
         worlds = _worlds(self.scenarios)
         g = np.atleast_2d(genomes)
-        batch_worlds = [w for _ in range(g.shape[0]) for w in worlds]
-        ctrl = GFSController(np.repeat(g, len(worlds), axis=0), self.universes)
-        return batch_worlds, run_episodes(batch_worlds, ctrl, self.physics, stall=self.stall,
-                                          energy=bool(self.penalties.energy_per_kj))
+        n_g, n_s = g.shape[0], len(worlds)
+        results: list[EpisodeResult | None] = [None] * (n_g * n_s)
+        for group in _batch_groups(worlds):
+            batch = [worlds[j] for _ in range(n_g) for j in group]
+            ctrl = GFSController(np.repeat(g, len(group), axis=0), self.universes)
+            done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
+                                energy=bool(self.penalties.energy_per_kj))
+            for i, result in enumerate(done):
+                k, j = divmod(i, len(group))
+                results[k * n_s + group[j]] = result
+        return [w for _ in range(n_g) for w in worlds], results  # type: ignore[return-value]
 
     def __call__(self, genomes: np.ndarray) -> list[Evaluation]:
         """One Evaluation per genome: fitness = sum of the terms over the scenarios."""

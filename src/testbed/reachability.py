@@ -30,8 +30,9 @@ class ScenarioCheck:
             collision threshold to obstacles, over the straight-line sum (see
             :func:`geodesic_lengths`). No controller can beat it by more than that estimate's
             error (at most 1.3% plus cell rounding), since every robot of a collision-free run
-            drives such a path; ``inf`` where some robot has none, NaN where the map has more
-            than ``max_cells`` cells (not computed: the graph would take gigabytes).
+            drives such a path; ``inf`` where some robot has none, NaN where it is not
+            computed: the map has more than ``max_cells`` cells (the graph would take
+            gigabytes), or its cells are too coarse for the paths (:func:`grid_fine_enough`).
     """
 
     start_clearance_m: float
@@ -126,7 +127,7 @@ def check_scenario_map(world: World, samples_per_m: float = 4.0,
     b = label_at(world.layout.goal.x, world.layout.goal.y)
     clear = dist > sc.limits.collision_threshold_m
     straight = float(np.linalg.norm(goal - start, axis=1).sum())
-    if clear.size <= max_cells:
+    if clear.size <= max_cells and grid_fine_enough(tmap.dx, tmap.dy, start, goal):
         ratio = float(geodesic_lengths(clear, tmap.dx, tmap.dy, start, goal).sum() / straight)
     else:
         ratio = math.nan
@@ -137,6 +138,15 @@ def check_scenario_map(world: World, samples_per_m: float = 4.0,
         corridor_exists=bool(a != 0 and a == b),
         shortest_ratio=ratio,
     )
+
+
+def grid_fine_enough(dx: float, dy: float, start: np.ndarray, goal: np.ndarray,
+                     share: float = 0.1) -> bool:
+    """Whether grid paths between the points mean anything: every robot's straight path is
+    at least 1 / ``share`` cells long (a grid path's ends snap to cell centres, which costs
+    up to a cell; on a coarse DEM that is more than the whole detour)."""
+    shortest = float(np.linalg.norm(np.asarray(goal) - np.asarray(start), axis=1).min())
+    return shortest > 0.0 and max(dx, dy) <= share * shortest
 
 
 def _symmetry_order(offsets: np.ndarray, tol_m: float = 1e-6) -> int:

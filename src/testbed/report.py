@@ -19,7 +19,7 @@ from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import episode_metrics
 from testbed.paper import PAPER, paper_ratio
-from testbed.reachability import check_scenario_map, team_clearance_ratios
+from testbed.reachability import check_scenario_map, grid_fine_enough, team_clearance_ratios
 from testbed.scenario import load_scenario
 from testbed.train import package_versions
 from testbed.world import World, build_world
@@ -56,7 +56,7 @@ def _paper_row(name: str) -> str:
 
 def _optimum_row(name: str, ratio: float, straight: float) -> str:
     if not math.isfinite(ratio):  # NaN: map too large to search; inf: no collision-free path
-        path = "not computed" if math.isnan(ratio) else "none"
+        path = "not computed (map too large, or cells too coarse)" if math.isnan(ratio) else "none"
         return (f"| {name} | shortest collision-free paths | - | - | {path} | "
                 + "- | " * 7 + "- |")
     return (f"| {name} | shortest collision-free paths | - | no | {ratio * straight:.2f} | "
@@ -66,7 +66,7 @@ def _optimum_row(name: str, ratio: float, straight: float) -> str:
 def _team_row(name: str, ratio: float, straight: float, clearance_m: float) -> str:
     label = f"rigid team, {clearance_m:g} m clearance (estimate)"
     if not math.isfinite(ratio):  # NaN: map too large to search; inf: no path
-        path = "not computed" if math.isnan(ratio) else "none"
+        path = "not computed (map too large, or cells too coarse)" if math.isnan(ratio) else "none"
         return f"| {name} | {label} | - | - | {path} | " + "- | " * 7 + "- |"
     return (f"| {name} | {label} | - | no | {ratio * straight:.2f} | {ratio:.3f} | "
             f"> {clearance_m:g} | - | - | - | 0 | - | - |")
@@ -75,9 +75,12 @@ def _team_row(name: str, ratio: float, straight: float, clearance_m: float) -> s
 def team_ratio(world: World) -> float:
     """The rigid-team path estimate at the collision threshold (see
     :func:`testbed.reachability.team_clearance_ratios`); NaN where the map is too large to
-    search on a grid of half its cell size (at least 0.25 m)."""
+    search on a grid of half its cell size (at least 0.25 m), or its cells are too coarse for
+    the paths."""
     sc = world.scenario
     spacing = max(0.25, 0.5 * min(world.tmap.dx, world.tmap.dy))
+    if not grid_fine_enough(world.tmap.dx, world.tmap.dy, sc.team.initial, sc.team.target):
+        return math.nan
     try:
         return float(team_clearance_ratios(
             world.nearest, world.elevation.extent, world.layout.offsets, sc.team.initial,

@@ -454,8 +454,9 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
     if initial.shape != target.shape:
         raise ScenarioError(f"[team]: initial has {initial.shape[0]} robots but target has "
                             f"{target.shape[0]}")
-    if initial.shape[0] < 2:
-        raise ScenarioError("[team]: a team needs at least 2 robots to carry the object")
+    if initial.shape[0] < 3:
+        raise ScenarioError(f"[team]: {initial.shape[0]} robots cannot hold the object level "
+                            "(it pivots about their line); a team needs at least 3")
 
     lim = _table(data, "limits", "scenario")
     _check_keys(lim, "[limits]", {"target_tolerance_m", "collision_threshold_m", "max_time_s"},

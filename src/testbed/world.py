@@ -188,6 +188,13 @@ class World:
         self.layout = layout
         self.nearest = NearestObstacle(tmap)
 
+    @cached_property
+    def ground(self) -> ElevationMap:
+        """The elevation with NoData filled from the nearest valid cell: the surface the
+        robots drive on (the MuJoCo heightfield, the kinematic backend's terrain)."""
+        e = self.elevation
+        return ElevationMap(filled_elevation(e), e.dx, e.dy, source=e.source)
+
     @property
     def n_robots(self) -> int:
         """Team size."""
@@ -340,4 +347,23 @@ def build_world(scenario: Scenario) -> World:
     tmap = analyze(elevation, scenario.traversability.patch_half_width,
                    scenario.traversability.max_slope_deg)
     check_placement(scenario, elevation, tmap)
-    return World(scenario, elevation, tmap, layout)
+    world = World(scenario, elevation, tmap, layout)
+    check_clearance(world)
+    return world
+
+
+def check_clearance(world: World) -> None:
+    """Check that every start and target is farther than the collision threshold from every
+    obstacle (an episode would otherwise end in a collision at once, or never succeed).
+
+    Raises:
+        ScenarioError: Naming the first robot and position that fails.
+    """
+    sc = world.scenario
+    thr = sc.limits.collision_threshold_m
+    for label, pts in (("initial", sc.team.initial), ("target", sc.team.target)):
+        _, dist = world.nearest.query(pts)
+        for i in np.nonzero(dist <= thr)[0]:
+            raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is "
+                                f"{dist[i]:.2f} m from an obstacle, within the collision "
+                                f"threshold ({thr:g} m)")

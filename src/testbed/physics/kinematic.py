@@ -52,7 +52,11 @@ class KinematicBackend:
         self.n_robots = team_size(worlds)
         self.worlds = list(worlds)
         self.n_episodes = len(worlds)
-        self.control_dt = worlds[0].scenario.simulation.control_dt_s
+        dts = {w.scenario.simulation.control_dt_s for w in worlds}
+        if len(dts) != 1:
+            raise ValueError(f"all worlds in a batch need the same control_dt_s, got "
+                             f"{sorted(dts)}")
+        self.control_dt = dts.pop()
         self._offsets = np.stack([w.layout.offsets for w in worlds])  # (B, N, 2)
         self._centre = np.zeros((self.n_episodes, 2))
         self._yaw = np.zeros(self.n_episodes)
@@ -87,7 +91,7 @@ class KinematicBackend:
 
     def _state(self) -> TeamState:
         xy = self._centre[:, None, :] + self._offsets_world()
-        ground = np.stack([w.elevation.height_at(xy[b]) for b, w in enumerate(self.worlds)])
+        ground = np.stack([w.ground.height_at(xy[b]) for b, w in enumerate(self.worlds)])
         failed = ~np.isfinite(ground).all(axis=1)
         ground = np.where(np.isfinite(ground), ground, 0.0)
         radius = np.array([w.scenario.robot.radius_m for w in self.worlds])
