@@ -140,6 +140,9 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     goal_centre = goals.mean(axis=1)  # (B, 2)
     extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
     half_cell = np.array([(w.tmap.dx / 2, w.tmap.dy / 2) for w in worlds])  # (B, 2) [m]
+    # a robot on an obstacle cell is within its half diagonal of the cell's centre, so the
+    # cell test can add collisions only where that is more than the threshold
+    cell_test = bool((np.hypot(half_cell[:, 0], half_cell[:, 1]) > thr).any())
     max_steps = int(math.ceil(float(max_time.max()) / dt - 1e-9))
     cap_t = max_steps + 1
 
@@ -176,10 +179,12 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         # within the threshold of an obstacle cell's centre, or on the cell itself (which
         # matters only for cells wider than the threshold): the nearest centre of a point in
         # a cell is that cell's
-        off = np.abs(obs.obstacle - obs.position)  # NaN where the map has no obstacle
-        on_cell = ((off[..., 0] <= half_cell[live, 0, None])
-                   & (off[..., 1] <= half_cell[live, 1, None]))
-        collided[live] = ((obs.obstacle_distance <= thr[live, None]) | on_cell).any(axis=1)
+        near = obs.obstacle_distance <= thr[live, None]
+        if cell_test:
+            off = np.abs(obs.obstacle - obs.position)  # NaN where the map has no obstacle
+            near |= ((off[..., 0] <= half_cell[live, 0, None])
+                     & (off[..., 1] <= half_cell[live, 1, None]))
+        collided[live] = near.any(axis=1)
         # success is judged against each robot's own final target, whatever it steers to
         gap = state.robot_pos[..., :2] - goals
         err = np.hypot(gap[..., 0], gap[..., 1])
