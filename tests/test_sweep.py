@@ -58,15 +58,22 @@ def test_wilson_interval_matches_the_formula() -> None:
 
 
 def test_sweep_counts_and_writes(tmp_path) -> None:  # noqa: ANN001
-    summary = sweep("apf", 3, 10, "kinematic", tmp_path, SMALL)
+    summary = sweep(None, 3, 10, "kinematic", tmp_path, SMALL)  # the shipped controller
     doc = json.loads((tmp_path / "sweep.json").read_text())
     assert [r["seed"] for r in doc["episodes"]["apf"]] == [10, 11, 12]
+    assert [s["controller"] for s in summary["results"]][1] == "apf"
     for s, label in zip(summary["results"], ("trained", "apf"), strict=True):
         assert s["episodes"] == 3 and sum(s["reasons"].values()) == 3
         assert s["successes"] == sum(r["success"] for r in doc["episodes"][label])
         low, high = s["success_ci95"]
         assert low <= s["success_rate"] <= high
     assert "| apf |" in (tmp_path / "summary.md").read_text()
+
+
+def test_sweep_of_the_baseline_runs_it_once(tmp_path) -> None:  # noqa: ANN001
+    summary = sweep("apf", 2, 10, "kinematic", tmp_path, SMALL)
+    doc = json.loads((tmp_path / "sweep.json").read_text())
+    assert list(doc["episodes"]) == ["apf"] and len(summary["results"]) == 1
 
 
 def test_sweep_cli_rejects_zero_maps(tmp_path, capsys) -> None:  # noqa: ANN001

@@ -59,8 +59,12 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
     controller, source = load_controller(controller_arg)
     prepare_out_dir(out)  # before the episodes, so a bad --out costs nothing
     maps = [generate(seed + i, spec) for i in range(n_maps)]
-    rows: dict[str, list[dict[str, Any]]] = {"trained": [], "apf": []}
-    for label, ctrl in (("trained", controller), ("apf", APFController())):
+    # the controller and the baseline; the baseline once if it is the controller asked for
+    runs: list[tuple[str, Any]] = [("apf", APFController())]
+    if controller != APFController():
+        runs.insert(0, ("trained", controller))
+    rows: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in runs}
+    for label, ctrl in runs:
         for b0 in range(0, n_maps, _BATCH):
             batch = maps[b0:b0 + _BATCH]
             results = run_episodes([g.world for g in batch], ctrl, physics)
@@ -76,7 +80,8 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
                 })
     summary = {"controller_file": source, "physics": physics, "seeds": [seed, seed + n_maps - 1],
                "generator": (spec or GeneratorSpec()).__dict__,
-               "results": [_summary(source, rows["trained"]), _summary("apf", rows["apf"])]}
+               "results": [_summary(source if label == "trained" else "apf", rows[label])
+                           for label, _ in runs]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(_json_safe({**summary, "episodes": rows}),
                                                indent=2) + "\n")
