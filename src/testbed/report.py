@@ -143,7 +143,9 @@ def write_report(controller_arg: str | None, out: Path,
               "min d_o [m] | max abs roll [deg] | max abs pitch [deg] | energy [kJ] | "
               "max final error [m] | time [s] | meets the paper |")
     lines = [
-        "# testbed report: the paper's scenarios in MuJoCo",
+        "# testbed report: "
+        + ("the paper's scenarios" if scenario_paths is None else "the given scenarios")
+        + " in MuJoCo",
         "",
         f"* controller: `{source}`",
     ]
