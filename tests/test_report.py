@@ -54,8 +54,8 @@ def test_meets_paper_checks_every_condition(name: str) -> None:
     assert meets_paper(_metrics("elsewhere", 1.0), 3.0) is None
 
 
-def test_optimum_row_has_every_column() -> None:
-    from testbed.report import _optimum_row
+def test_reference_row_has_every_column() -> None:
+    from testbed.report import _reference_row
 
     for ratio in (1.05, float("nan"), float("inf")):
-        assert _optimum_row("x", ratio, 100.0).count("|") == 14  # 13 columns
+        assert _reference_row("x", "shortest", ratio, 100.0, ">= 1").count("|") == 14  # 13

@@ -57,7 +57,6 @@ def evaluate(scenario_paths: list[Path], controller_arg: str | None, physics: st
     results = []
     for world in worlds:  # episodes of different worlds may differ in team size or timing
         results.extend(run_episodes([world], controller, physics, exact_energy=True))
-    out.mkdir(parents=True, exist_ok=True)
     names = [w.scenario.name for w in worlds]
     if len(set(names)) != len(names):
         names = [f"{i + 1:02d}-{n}" for i, n in enumerate(names)]

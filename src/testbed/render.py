@@ -64,7 +64,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True, help="output .mp4")
     args = p.parse_args(argv)
 
-
     def body() -> int:
         prepare_out_file(args.out, VIDEO_SUFFIXES)
         configure_gl()

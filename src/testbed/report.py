@@ -54,22 +54,13 @@ def _paper_row(name: str) -> str:
             "> 1 | < 3 | < 3 | - | < 0.2 | - | - |")
 
 
-def _optimum_row(name: str, ratio: float, straight: float) -> str:
-    if not math.isfinite(ratio):  # NaN: map too large to search; inf: no collision-free path
-        path = "not computed (map too large, or cells too coarse)" if math.isnan(ratio) else "none"
-        return (f"| {name} | shortest collision-free paths | - | - | {path} | "
-                + "- | " * 7 + "- |")
-    return (f"| {name} | shortest collision-free paths | - | no | {ratio * straight:.2f} | "
-            f"{ratio:.3f} | >= 1 | - | - | - | 0 | - | - |")
-
-
-def _team_row(name: str, ratio: float, straight: float, clearance_m: float) -> str:
-    label = f"rigid team, {clearance_m:g} m clearance (estimate)"
-    if not math.isfinite(ratio):  # NaN: map too large to search; inf: no path
+def _reference_row(name: str, label: str, ratio: float, straight: float, min_do: str) -> str:
+    """A row for a shortest-path reference (no episode behind it)."""
+    if not math.isfinite(ratio):  # NaN: not computed; inf: no collision-free path
         path = "not computed (map too large, or cells too coarse)" if math.isnan(ratio) else "none"
         return f"| {name} | {label} | - | - | {path} | " + "- | " * 7 + "- |"
-    return (f"| {name} | {label} | - | no | {ratio * straight:.2f} | {ratio:.3f} | "
-            f"> {clearance_m:g} | - | - | - | 0 | - | - |")
+    return (f"| {name} | {label} | - | no | {ratio * straight:.2f} | {ratio:.3f} | {min_do} | "
+            "- | - | - | 0 | - | - |")
 
 
 def team_ratio(world: World) -> float:
@@ -130,11 +121,14 @@ def write_report(controller_arg: str | None, out: Path,
             rows.append(_row(label if label == "apf" else "trained GFS", m, m["meets_paper"]))
         optimum = check_scenario_map(world).shortest_ratio
         all_metrics[f"{name}/shortest_ratio"] = optimum
-        rows.append(_optimum_row(name, optimum, m["straight_line_total_m"]))
+        straight = m["straight_line_total_m"]
+        rows.append(_reference_row(name, "shortest collision-free paths", optimum, straight,
+                                   ">= 1"))
         team = team_ratio(world)
         all_metrics[f"{name}/team_ratio"] = team
-        rows.append(_team_row(name, team, m["straight_line_total_m"],
-                              world.scenario.limits.collision_threshold_m))
+        thr = world.scenario.limits.collision_threshold_m
+        rows.append(_reference_row(name, f"rigid team, {thr:g} m clearance (estimate)", team,
+                                   straight, f"> {thr:g}"))
         if name in PAPER:
             rows.append(_paper_row(name))
     (out / "metrics.json").write_text(json.dumps(_json_safe(all_metrics), indent=2) + "\n")

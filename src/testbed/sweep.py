@@ -82,7 +82,6 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
                "generator": (spec or GeneratorSpec()).__dict__,
                "results": [_summary(source if label == "trained" else "apf", rows[label])
                            for label, _ in runs]}
-    out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(_json_safe({**summary, "episodes": rows}),
                                                indent=2) + "\n")
     lines = [

@@ -75,19 +75,22 @@ MAX_ABS_ELEVATION_M = 1e6  # largest |elevation| accepted, in [m] (Olympus Mons:
 
 def grid_shape(size_m: tuple[float, float], resolution_m: float) -> tuple[int, int]:
     """(ny, nx) of a generated map: cell centres from 0 to size inclusive."""
+    where = f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m"
     cells = (size_m[0] / resolution_m, size_m[1] / resolution_m)
-    if not all(math.isfinite(c) and c < MAX_CELLS for c in cells):
-        raise TerrainError(f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m is "
-                           f"too large (limit {MAX_CELLS // 1_000_000}M cells)")
+    if not all(math.isfinite(c) and c < MAX_CELLS for c in cells):  # before int() and memory
+        raise TerrainError(f"{where} is too large (limit {MAX_CELLS // 1_000_000}M cells)")
     nx = int(round(cells[0])) + 1
     ny = int(round(cells[1])) + 1
     if nx < 3 or ny < 3:
-        raise TerrainError(f"map of {size_m[0]:g} x {size_m[1]:g} m at {resolution_m:g} m has "
-                           "fewer than 3 cells a side")
-    if nx * ny > MAX_CELLS:
-        raise TerrainError(f"map of {nx} x {ny} cells is too large (limit "
-                           f"{MAX_CELLS // 1_000_000}M cells)")
+        raise TerrainError(f"{where} has fewer than 3 cells a side")
+    _check_cells(nx, ny, where)
     return ny, nx
+
+
+def _check_cells(nx: int, ny: int, where: str) -> None:
+    if nx * ny > MAX_CELLS:
+        raise TerrainError(f"{where}: {nx} x {ny} cells is too large (limit "
+                           f"{MAX_CELLS // 1_000_000}M cells)")
 
 
 def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> ElevationMap:
@@ -99,9 +102,7 @@ def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> Elevat
             False, for generated maps) a non-finite one.
     """
     ny, nx = em.shape
-    if nx * ny > MAX_CELLS:
-        raise TerrainError(f"{where}: map of {nx} x {ny} cells is too large (limit "
-                           f"{MAX_CELLS // 1_000_000}M cells)")
+    _check_cells(nx, ny, where)
     if not all(math.isfinite(d) and d >= 1e-3 for d in (em.dx, em.dy)):
         raise TerrainError(f"{where}: cell size {em.dx:g} x {em.dy:g} m is not usable "
                            "(finite and at least 1 mm)")
@@ -109,9 +110,10 @@ def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> Elevat
     if not nodata and not finite.all():
         raise TerrainError(f"{where}: the generated elevations are not finite (too large?)")
     z = em.elevation[finite]
-    if z.size and float(np.abs(z).max()) > MAX_ABS_ELEVATION_M:
+    top = float(np.abs(z).max()) if z.size else 0.0
+    if top > MAX_ABS_ELEVATION_M:
         raise TerrainError(f"{where}: elevations beyond +-{MAX_ABS_ELEVATION_M:g} m "
-                           f"(largest {float(np.abs(z).max()):.3g} m)")
+                           f"(largest {top:.3g} m)")
     return em
 
 
