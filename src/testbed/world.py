@@ -257,7 +257,7 @@ class World:
         )
 
     def _hfield_layout(self) -> tuple[np.ndarray, float, float]:
-        z = filled_elevation(self.elevation)
+        z = self.ground.elevation
         zmin = float(z.min())
         zrange = float(z.max()) - zmin
         norm = (z - zmin) / zrange if zrange > 0 else np.zeros_like(z)
