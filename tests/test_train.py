@@ -240,3 +240,59 @@ def test_repository_scenarios_are_recorded_relative_to_the_repository() -> None:
     from testbed.evaluate import scenarios_dir
 
     assert train_cli._portable(scenarios_dir() / "train-1.toml") == "scenarios/train-1.toml"
+
+
+@pytest.mark.parametrize("extra", [["--population", "8"], ["--seed", "7"], ["--physics", "mujoco"],
+                                   ["--init", "random"], ["--out", "elsewhere"],
+                                   ["--scenarios", "train-1"]])
+def test_resume_refuses_options_that_define_the_run(small: Path, tmp_path: Path, capsys,  # noqa: ANN001
+                                                    extra: list[str]) -> None:
+    out = tmp_path / "run"
+    assert _cli(small, out) == 0
+    capsys.readouterr()
+    assert train_cli.main(["--resume", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{extra[0]} cannot change a run being resumed" in err[0]
+
+
+def test_a_resumed_run_keeps_its_new_stopping_rule(small: Path, tmp_path: Path) -> None:
+    """--generations on resume extends the run, and a later resume keeps the extension; a
+    different --chunk-size is accepted (results do not depend on it)."""
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert _cli(small, whole, "--generations", "5") == 0
+    assert _cli(small, part) == 0  # 3 generations
+    assert train_cli.main(["--resume", str(part), "--generations", "5", "--chunk-size",
+                           "2"]) == 0
+    assert json.loads((part / "run.json").read_text())["ga"]["generations"] == 5
+    assert train_cli.main(["--resume", str(part)]) == 0  # nothing left to do
+    docs = [json.loads((d / "controller.json").read_text()) for d in (whole, part)]
+    assert docs[0]["genome"] == docs[1]["genome"]
+    assert docs[1]["training"]["generations_run"] == docs[0]["training"]["generations_run"]
+
+
+def test_resume_notices_a_changed_scenario_file(small: Path, tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "run"
+    assert _cli(small, out) == 0
+    small.write_text(small.read_text().replace("13.0", "12.0"))
+    capsys.readouterr()
+    assert train_cli.main(["--resume", str(out)]) == 2
+    assert "changed since the run started" in capsys.readouterr().err
+
+
+def test_a_new_run_does_not_overwrite_a_run(small: Path, tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "run"
+    assert _cli(small, out) == 0
+    before = (out / "controller.json").read_bytes()
+    capsys.readouterr()
+    assert _cli(small, out, "--seed", "9") == 2
+    assert "already holds a training run" in capsys.readouterr().err
+    assert (out / "controller.json").read_bytes() == before
+
+
+def test_one_run_at_a_time_in_a_directory(small: Path, tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "run"
+    out.mkdir()
+    with train_cli._run_lock(out):  # as if another process were training there
+        assert _cli(small, out) == 2
+    assert "another training run is using" in capsys.readouterr().err
+    assert _cli(small, out) == 0

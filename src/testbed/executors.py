@@ -6,6 +6,7 @@ import concurrent.futures
 import logging
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterable
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
@@ -163,6 +164,7 @@ class ProcessExecutor(_ContextManagerMixin):
             self._pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=self._n_workers,
                 mp_context=multiprocessing.get_context(self._mp_context),
+                initializer=_ignore_sigint,
             )
         return self._pool
 
@@ -194,6 +196,12 @@ class ProcessExecutor(_ContextManagerMixin):
 
     def __repr__(self) -> str:
         return f"ProcessExecutor(n_workers={self._n_workers}, mp_context={self._mp_context!r})"
+
+
+def _ignore_sigint() -> None:
+    """Worker start-up: Ctrl-C is the parent's to handle (it shuts the pool down), so the
+    workers do not print a traceback each."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _apply_chunk(fn: Callable[[Any], Any], chunk: Any) -> Any:

@@ -41,8 +41,9 @@ IMPROVEMENT_RTOL = 1e-12
 
 _CHECKPOINT_FORMAT = "testbed.ga.checkpoint"
 _CHECKPOINT_VERSION = 1
-# Config fields that only decide when to stop; they may change on resume (e.g. to extend a run).
-_RESUME_FREE_FIELDS = frozenset({"generations", "stall_generations"})
+# Config fields that only decide when to stop, or how a generation is split into batches
+# (results do not depend on it); they may change on resume (e.g. to extend a run).
+_RESUME_FREE_FIELDS = frozenset({"generations", "stall_generations", "chunk_size"})
 
 
 @dataclass(frozen=True)

@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
+import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, fields
 from importlib import metadata
 from pathlib import Path
@@ -29,6 +32,7 @@ from testbed.regression import file_sha256
 from testbed.scenario import load_scenario
 
 DEFAULT_TRAINING = ("train-1", "train-2")
+DEFAULT_OUT = Path("runs/default")
 _PACKAGES = ("testbed", "mujoco", "numpy", "scipy", "scikit-fuzzy", "deap")
 _RUN_FILE = "run.json"
 
@@ -100,6 +104,8 @@ class Progress:
 
     def __call__(self, rec: GenerationRecord) -> None:
         """Update after a generation."""
+        if self.bar.n == 0 and rec.generation > 0:  # a resumed run: count the earlier ones
+            self.bar.n = self.bar.last_print_n = self.bar.initial = rec.generation
         self.bar.set_postfix_str(f"gen {rec.generation} best {rec.best_fitness:.2f} "
                                  f"mean {rec.mean_fitness:.1f} {rec.evals_per_s:.1f} eval/s")
         self.bar.update(1)
@@ -125,7 +131,9 @@ def plot_curve(result: GAResult, path: Path) -> Path:
     ax.legend()
     ax.set_title(f"training: best {result.best_evaluation.fitness:.2f} m "
                  f"(stopped: {result.stopped_because})")
-    fig.savefig(path, dpi=120)
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, dpi=120, format="png")
+    os.replace(tmp, path)  # atomic, like every other file of a run
     plt.close(fig)
     return path
 
@@ -143,45 +151,96 @@ def _run_settings(args: argparse.Namespace, scenarios: list[Path]) -> dict[str, 
     return {"scenarios": [str(p.resolve()) for p in scenarios], "physics": args.physics}
 
 
+# options that define a run: given with --resume they are an error, not silently ignored
+_RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalty", "out")
+
+
+@contextmanager
+def _run_lock(run_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on a run directory (one training run at a time in it)."""
+    import fcntl
+
+    fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise RunError(f"{run_dir}: another training run is using this directory"
+                           ) from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def train(args: argparse.Namespace) -> Path:
     """Run (or resume) a training run and write its outputs; returns controller.json."""
-    run_dir: Path = args.resume or args.out
     resume = args.resume is not None
+    if resume:
+        given = [name for name in _RUN_DEFINING if getattr(args, name) not in (None, [])]
+        if given:
+            raise RunError(f"{args.resume}: --{given[0]} cannot change a run being resumed "
+                           f"(its settings are in {_RUN_FILE})")
+    run_dir: Path = args.resume or args.out or DEFAULT_OUT
+    if resume and not (run_dir / _RUN_FILE).exists():
+        raise RunError(f"{run_dir}: no training run to resume (no {_RUN_FILE})")
+    prepare_out_dir(run_dir)
+    with _run_lock(run_dir):
+        return _train_locked(args, run_dir, resume)
+
+
+def _resumed_settings(args: argparse.Namespace, settings_path: Path
+                      ) -> tuple[list[Path], Penalties, GAConfig]:
+    """The saved run's scenarios, penalties and GA settings (with the stopping rules and the
+    chunk size that ``args`` may change), after checking its scenario files are unchanged."""
+    try:
+        saved = json.loads(settings_path.read_text())
+        scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
+        args.physics = saved["settings"]["physics"]
+        args.init = saved["settings"].get("init", "expert")
+        penalties = Penalties(**saved["settings"].get("penalties", {}))
+        hashes = saved["settings"].get("scenario_sha256")
+        config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
+            ("generations", args.generations), ("stall_generations", args.stall),
+            ("chunk_size", args.chunk_size)) if v is not None}})
+    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
+        raise RunError(f"{settings_path}: corrupt run settings ({type(exc).__name__}: "
+                       f"{exc})") from None
+    for path, digest in zip(scenarios, hashes or [], strict=False):
+        if not path.is_file():
+            raise RunError(f"{path}: scenario file of the run not found")
+        if file_sha256(path) != digest:
+            raise RunError(f"{path}: scenario file changed since the run started (its SHA-256 "
+                           f"is in {settings_path.name}); start a new run")
+    if config.__dict__ != saved["ga"]:  # a later resume continues with the new stopping rules
+        atomic_write_json(settings_path, {**saved, "ga": config.__dict__})
+    return scenarios, penalties, config
+
+
+def _train_locked(args: argparse.Namespace, run_dir: Path, resume: bool) -> Path:
     settings_path = run_dir / _RUN_FILE
     if resume:
-        if not settings_path.exists():
-            raise RunError(f"{run_dir}: no training run to resume (no {_RUN_FILE})")
-        if args.penalty:
-            raise RunError(f"{run_dir}: --penalty cannot change a run being resumed "
-                           f"(its penalties are in {_RUN_FILE})")
-        try:
-            saved = json.loads(settings_path.read_text())
-            scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
-            args.physics = saved["settings"]["physics"]
-            args.init = saved["settings"].get("init", "expert")
-            penalties = Penalties(**saved["settings"].get("penalties", {}))
-            config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
-                ("generations", args.generations), ("stall_generations", args.stall))
-                if v is not None}})
-        except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
-            raise RunError(f"{settings_path}: corrupt run settings ({type(exc).__name__}: "
-                           f"{exc})") from None
+        scenarios, penalties, config = _resumed_settings(args, settings_path)
     else:
+        if settings_path.exists():
+            raise RunError(f"{run_dir}: already holds a training run: continue it with "
+                           f"--resume {run_dir}, or choose another --out")
+        args.physics = args.physics or "mujoco"
+        args.init = args.init or "expert"
         scenarios = _scenario_list(args.scenarios)
         penalties = parse_penalties(args.penalty)
         try:
             config = GAConfig(
-                population=args.population,
+                population=64 if args.population is None else args.population,
                 generations=100 if args.generations is None else args.generations,
-                stall_generations=20 if args.stall is None else args.stall, seed=args.seed,
-                chunk_size=args.chunk_size)
+                stall_generations=20 if args.stall is None else args.stall,
+                seed=0 if args.seed is None else args.seed,
+                chunk_size=GAConfig.chunk_size if args.chunk_size is None else args.chunk_size)
         except ValueError as exc:
             raise SettingError(str(exc)) from None
-        prepare_out_dir(run_dir)
-        atomic_write_json(settings_path, {"settings": {**_run_settings(args, scenarios),
-                                                       "init": args.init,
-                                                       "penalties": asdict(penalties)},
-                                          "ga": config.__dict__})
+        atomic_write_json(settings_path, {"settings": {
+            **_run_settings(args, scenarios), "init": args.init,
+            "scenario_sha256": [file_sha256(p) for p in scenarios],
+            "penalties": asdict(penalties)}, "ga": config.__dict__})
     objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics,
                                   penalties=penalties)
     t0 = time.perf_counter()
@@ -237,37 +296,50 @@ def _export_matlab(genome, universes, run_dir: Path) -> None:  # noqa: ANN001
         atomic_write_text(run_dir / f"{name}.fis", to_matlab_fis(fis, name))
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = ArgParser(prog="python -m testbed.train", description=__doc__)
     p.add_argument("--scenarios", nargs="+", help="scenario files or names in scenarios/ "
                    f"(default: {' '.join(DEFAULT_TRAINING)})")
-    p.add_argument("--physics", choices=BACKENDS, default="mujoco")
+    p.add_argument("--physics", choices=BACKENDS, default=None, help="default mujoco")
     p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
     p.add_argument("--workers", type=int_at_least(1), default=None,
                    help="worker processes (process, ray)")
-    p.add_argument("--population", type=int_at_least(2), default=64)
+    p.add_argument("--population", type=int_at_least(2), default=None, help="default 64")
     p.add_argument("--generations", type=int_at_least(0), default=None, help="default 100")
     p.add_argument("--stall", type=int_at_least(1), default=None,
                    help="stop after this many generations without improvement (default 20)")
-    p.add_argument("--seed", type=int_at_least(0), default=0)
-    p.add_argument("--chunk-size", type=int_at_least(1), default=GAConfig.chunk_size,
+    p.add_argument("--seed", type=int_at_least(0), default=None, help="default 0")
+    p.add_argument("--chunk-size", type=int_at_least(1), default=None,
                    help="most genomes per lockstep batch (memory bound; a generation is split "
                         "into at least one batch per worker; results do not depend on it; "
                         f"default {GAConfig.chunk_size})")
-    p.add_argument("--init", choices=("expert", "random"), default="expert",
+    p.add_argument("--init", choices=("expert", "random"), default=None,
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")
     p.add_argument("--penalty", action="append", default=[], metavar="NAME=VALUE",
                    help="change a fitness penalty weight (repeatable; e.g. "
                         "clearance_margin_m=0.25; see testbed.fitness.Penalties)")
     p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
-                   help="continue the run in RUN_DIR")
-    p.add_argument("--out", type=Path, default=Path("runs/default"), metavar="RUN_DIR")
+                   help="continue the run in RUN_DIR (with its own settings; --generations, "
+                        "--stall and --chunk-size may change)")
+    p.add_argument("--out", type=Path, default=None, metavar="RUN_DIR",
+                   help=f"a new run's directory (default {DEFAULT_OUT}; it must not hold a "
+                        "run already)")
     args = p.parse_args(argv)
 
     def body() -> int:
-        path = train(args)
+        # a polite kill (SIGTERM, as from a cluster's scheduler) stops like Ctrl-C: the workers
+        # are shut down and the last checkpoint stays valid
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            path = train(args)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
         doc = json.loads(path.read_text())
         print(f"best fitness {doc['fitness']:.2f} m; terms "
               + ", ".join(f"{k} {v:.2f}" for k, v in doc["fitness_terms"].items() if v))
