@@ -17,7 +17,7 @@ from pathlib import Path
 
 from testbed.errors import TestbedError
 from testbed.paper import paper_ratio
-from testbed.reachability import check_scenario_map, team_clearance_ratios
+from testbed.reachability import check_scenario_map, world_clearance_ratios
 from testbed.scenario import load_scenario
 from testbed.world import build_world
 
@@ -37,10 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     for path in a.scenarios:
         try:
             world = build_world(load_scenario(path))
+            team = world_clearance_ratios(world, a.clearance, spacing_m=a.spacing)
             sc = world.scenario
-            team = team_clearance_ratios(world.nearest, world.elevation.extent,
-                                         world.layout.offsets, sc.team.initial,
-                                         sc.team.target, a.clearance, spacing_m=a.spacing)
         except TestbedError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

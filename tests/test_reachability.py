@@ -7,7 +7,12 @@ import pytest
 from scipy import ndimage
 
 from testbed.paper import paper_ratio
-from testbed.reachability import _symmetry_order, geodesic_lengths, team_clearance_ratios
+from testbed.reachability import (
+    _symmetry_order,
+    geodesic_lengths,
+    team_clearance_ratios,
+    world_clearance_ratios,
+)
 from testbed.scenario import load_scenario
 from testbed.traversability import NearestObstacle, TraversabilityMap
 from testbed.world import box_corners, build_world
@@ -63,8 +68,5 @@ def test_test_2_matches_the_paper_only_close_to_its_obstacles() -> None:
     """On test-2 a rigid team can stay within the paper's ratio with 1 m clearance, but not
     with 1.3 m: the short way is a gap that the 2 m object clears by about 0.2 m a side."""
     world = build_world(load_scenario(SCENARIO_DIR / "test-2.toml"))
-    sc = world.scenario
-    low, high = team_clearance_ratios(world.nearest, world.elevation.extent,
-                                      world.layout.offsets, sc.team.initial, sc.team.target,
-                                      [1.0, 1.3])
+    low, high = world_clearance_ratios(world, [1.0, 1.3])
     assert low <= paper_ratio("test-2") < high

@@ -225,3 +225,12 @@ def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float
     a, b = start.mean(axis=0)[None], goal.mean(axis=0)[None]
     return np.array([n * geodesic_lengths(best > c, spacing_m, spacing_m, a, b)[0] / straight
                      for c in clearances_m])
+
+
+def world_clearance_ratios(world: World, clearances_m: Sequence[float],
+                           spacing_m: float = 0.25) -> np.ndarray:
+    """:func:`team_clearance_ratios` for a world's scenario (its map, team and poses)."""
+    sc = world.scenario
+    return team_clearance_ratios(world.nearest, world.elevation.extent, world.layout.offsets,
+                                 sc.team.initial, sc.team.target, clearances_m,
+                                 spacing_m=spacing_m)

@@ -19,7 +19,7 @@ from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import episode_metrics
 from testbed.paper import PAPER, paper_ratio
-from testbed.reachability import check_scenario_map, grid_fine_enough, team_clearance_ratios
+from testbed.reachability import check_scenario_map, grid_fine_enough, world_clearance_ratios
 from testbed.scenario import load_scenario
 from testbed.train import package_versions
 from testbed.world import World, build_world
@@ -73,9 +73,8 @@ def team_ratio(world: World) -> float:
     if not grid_fine_enough(world.tmap.dx, world.tmap.dy, sc.team.initial, sc.team.target):
         return math.nan
     try:
-        return float(team_clearance_ratios(
-            world.nearest, world.elevation.extent, world.layout.offsets, sc.team.initial,
-            sc.team.target, [sc.limits.collision_threshold_m], spacing_m=spacing)[0])
+        return float(world_clearance_ratios(world, [sc.limits.collision_threshold_m],
+                                            spacing_m=spacing)[0])
     except ValueError:
         return math.nan
 
