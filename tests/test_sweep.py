@@ -64,6 +64,7 @@ def test_sweep_counts_and_writes(tmp_path) -> None:  # noqa: ANN001
     assert [s["controller"] for s in summary["results"]][1] == "apf"
     for s, label in zip(summary["results"], ("trained", "apf"), strict=True):
         assert s["episodes"] == 3 and sum(s["reasons"].values()) == 3
+        assert sum(s["timeout_kinds"].values()) == s["reasons"].get("timeout", 0)
         assert s["successes"] == sum(r["success"] for r in doc["episodes"][label])
         low, high = s["success_ci95"]
         assert low <= s["success_rate"] <= high

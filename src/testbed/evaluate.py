@@ -13,7 +13,7 @@ import numpy as np
 from testbed.cli import ArgParser, prepare_out_dir, run_cli
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
-from testbed.metrics import episode_metrics
+from testbed.metrics import end_label, episode_metrics
 from testbed.physics import BACKENDS
 from testbed.scenario import load_scenario
 from testbed.world import build_world
@@ -80,7 +80,7 @@ def evaluate(scenario_paths: list[Path], controller_arg: str | None, physics: st
 
 def format_row(m: dict[str, Any]) -> str:
     """One line of results."""
-    return (f"{m['scenario']:<12} {m['reason']:<10} time {m['time_s']:6.1f} s  "
+    return (f"{m['scenario']:<12} {end_label(m):<17} time {m['time_s']:6.1f} s  "
             f"path {m['path_length_total_m']:7.2f} m (x{m['path_ratio']:.3f})  "
             f"min d_o {m['min_obstacle_distance_m']:5.2f} m  "
             f"roll {m['max_abs_roll_deg']:.2f} pitch {m['max_abs_pitch_deg']:.2f} deg")

@@ -17,7 +17,7 @@ from testbed.controllers import load_controller
 from testbed.episode import run_episode
 from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
-from testbed.metrics import episode_metrics
+from testbed.metrics import END_WINDOW_S, TRAPPED_PROGRESS_M, end_label, end_note, episode_metrics
 from testbed.paper import PAPER, paper_ratio
 from testbed.reachability import check_scenario_map, grid_fine_enough, world_clearance_ratios
 from testbed.scenario import load_scenario
@@ -41,7 +41,7 @@ def meets_paper(m: dict[str, Any], max_tilt_deg: float) -> bool | None:
 def _row(label: str, m: dict[str, Any], meets: bool | None) -> str:
     energy = "-" if m["energy_j"] is None else f"{m['energy_j'] / 1000:.1f}"
     verdict = "-" if meets is None else ("yes" if meets else "no")
-    return (f"| {m['scenario']} | {label} | {'yes' if m['success'] else 'no'} ({m['reason']}) | "
+    return (f"| {m['scenario']} | {label} | {'yes' if m['success'] else 'no'} ({end_label(m)}) | "
             f"{'yes' if m['collided'] else 'no'} | {m['path_length_total_m']:.2f} | "
             f"{m['path_ratio']:.3f} | {m['min_obstacle_distance_m']:.2f} | "
             f"{m['max_abs_roll_deg']:.2f} | {m['max_abs_pitch_deg']:.2f} | {energy} | "
@@ -100,7 +100,7 @@ def write_report(controller_arg: str | None, out: Path,
     controller, source = load_controller(controller_arg)
     paths = scenario_paths or default_scenarios()
     prepare_out_dir(out)
-    rows, all_metrics, seen_terrain = [], {}, {}
+    rows, all_metrics, seen_terrain, notes = [], {}, {}, []
     for path in paths:
         world = build_world(load_scenario(path))
         name = world.scenario.name
@@ -117,6 +117,9 @@ def write_report(controller_arg: str | None, out: Path,
             if videos and label == "trained":
                 _render(path, where / "history.npz", where / "video.mp4")
             all_metrics[f"{name}/{label}"] = m
+            if not m["success"]:
+                notes.append(f"* {name}, {label if label == 'apf' else 'trained GFS'}: "
+                             f"{end_note(m)}")
             rows.append(_row(label if label == "apf" else "trained GFS", m, m["meets_paper"]))
         optimum = check_scenario_map(world).shortest_ratio
         all_metrics[f"{name}/shortest_ratio"] = optimum
@@ -170,6 +173,9 @@ def write_report(controller_arg: str | None, out: Path,
         "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",
         *rows,
         "",
+        *([f"Episodes that did not succeed (a timeout is 'trapped' when the team came less "
+           f"than {TRAPPED_PROGRESS_M:g} m closer to its targets in the last "
+           f"{END_WINDOW_S:g} s, else 'slow'):", "", *notes, ""] if notes else []),
         "Figures: `terrain_*.png` (elevation in 3-D and the traversability map), and per "
         "scenario and controller `trajectory.png`, `positions.png`, `obstacle_distance.png`, "
         "`attitude.png`, `history.npz` (and `video.mp4` with `--videos`).",

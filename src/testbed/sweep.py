@@ -17,7 +17,7 @@ from testbed.episode import run_episodes
 from testbed.errors import TestbedError
 from testbed.evaluate import _json_safe
 from testbed.generate import GeneratorSpec, generate
-from testbed.metrics import episode_metrics
+from testbed.metrics import END_WINDOW_S, TRAPPED_PROGRESS_M, episode_metrics
 from testbed.physics import BACKENDS
 
 _BATCH = 32  # episodes stepped in lockstep
@@ -39,15 +39,26 @@ def _summary(label: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
     excess = [r["path_ratio"] / r["shortest_ratio"] for r in ok
               if math.isfinite(r["shortest_ratio"])]
     reasons: dict[str, int] = {}
+    kinds: dict[str, int] = {}
     for r in rows:
         reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+        if r["timeout_kind"]:
+            kinds[r["timeout_kind"]] = kinds.get(r["timeout_kind"], 0) + 1
     return {
         "controller": label, "episodes": n, "successes": len(ok),
         "success_rate": len(ok) / n if n else math.nan, "success_ci95": [low, high],
         "reasons": dict(sorted(reasons.items())),
+        "timeout_kinds": dict(sorted(kinds.items())),
         "median_path_ratio": float(np.median(ratios)) if ratios else math.nan,
         "median_path_over_shortest": float(np.median(excess)) if excess else math.nan,
     }
+
+
+def _ends(reason: str, count: int, kinds: dict[str, int]) -> str:
+    """"timeout 7 (6 trapped, 1 slow)"; other reasons as "collision 3"."""
+    if reason != "timeout" or not kinds:
+        return f"{reason} {count}"
+    return f"{reason} {count} (" + ", ".join(f"{v} {k}" for k, v in kinds.items()) + ")"
 
 
 def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out: Path,
@@ -72,7 +83,9 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
                 m = episode_metrics(res, g.world)
                 rows[label].append({
                     "seed": g.seed, "terrain_seed": g.world.scenario.terrain.fbm.seed,
-                    "success": m["success"], "reason": m["reason"], "time_s": m["time_s"],
+                    "success": m["success"], "reason": m["reason"],
+                    "timeout_kind": m["timeout_kind"], "end_motion": m["end_motion"],
+                    "time_s": m["time_s"],
                     "path_ratio": m["path_ratio"], "shortest_ratio": g.check.shortest_ratio,
                     "min_obstacle_distance_m": m["min_obstacle_distance_m"],
                     "max_abs_roll_deg": m["max_abs_roll_deg"],
@@ -93,12 +106,14 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
     ]
     for s in summary["results"]:
         low, high = s["success_ci95"]
-        ends = ", ".join(f"{k} {v}" for k, v in s["reasons"].items())
+        ends = ", ".join(_ends(k, v, s["timeout_kinds"]) for k, v in s["reasons"].items())
         lines.append(f"| {s['controller']} | {s['successes']}/{s['episodes']} | "
                      f"{s['success_rate']:.2f} [{low:.2f}, {high:.2f}] | {ends} | "
                      f"{s['median_path_ratio']:.3f} | {s['median_path_over_shortest']:.3f} |")
     lines += ["", "Path ratios are over successful episodes; 'shortest' is the map's shortest "
-              "collision-free paths (testbed.reachability)."]
+              "collision-free paths (testbed.reachability). A timeout is 'trapped' when the "
+              f"team came less than {TRAPPED_PROGRESS_M:g} m closer to its targets in the last "
+              f"{END_WINDOW_S:g} s, else 'slow'."]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     return summary
 
