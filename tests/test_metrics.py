@@ -73,7 +73,8 @@ def test_backing_away_is_negative_progress_and_the_threshold_is_strict() -> None
     e = end_motion(just, TARGETS)
     assert e["progress_m"] == pytest.approx(TRAPPED_PROGRESS_M, abs=1e-9)
     assert timeout_kind("timeout", {**e, "progress_m": TRAPPED_PROGRESS_M}) == "slow"
-    assert timeout_kind("timeout", {**e, "progress_m": math.nextafter(TRAPPED_PROGRESS_M, 0.0)}) == "trapped"
+    below = math.nextafter(TRAPPED_PROGRESS_M, 0.0)
+    assert timeout_kind("timeout", {**e, "progress_m": below}) == "trapped"
 
 
 def test_short_episodes_use_all_of_it_and_other_ends_have_no_kind() -> None:

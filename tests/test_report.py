@@ -36,6 +36,16 @@ def test_report_writes_figures_summary_and_metrics(write_scenario, flat_doc, tmp
     assert "apf" in text and "versions:" in text
 
 
+def test_report_says_how_failed_episodes_ended(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """A limit too short to arrive: both controllers time out while still closing in."""
+    flat_doc["limits"]["max_time_s"] = 4
+    summary = write_report("apf", tmp_path / "report", [write_scenario(flat_doc)])
+    text = summary.read_text()
+    notes = [r for r in text.splitlines() if r.startswith("* flat, ")]
+    assert len(notes) == 2 and all("timeout, slow at 4.0 s" in n for n in notes), notes
+    assert text.count("no (timeout, slow)") == 2
+
+
 def _metrics(name: str, ratio: float, **kw) -> dict:  # noqa: ANN003
     m = {"scenario": name, "success": True, "collided": False, "max_abs_roll_deg": 2.0,
          "max_abs_pitch_deg": 2.0, "path_ratio": ratio}
