@@ -48,8 +48,7 @@ def main() -> None:
         best = res.best_genome if best is None else best
         rows.append((name, wall, res.history[-1].total_evaluations,
                      bool(np.array_equal(res.best_genome, best))))
-    workers = f"{a.workers} workers" if len(rows) > 1 else ""
-    print(f"| executor ({a.physics}, 64 x {a.generations + 1} generations, {workers}; "
+    print(f"| executor ({a.physics}, 64 x {a.generations + 1} generations, {a.workers} workers; "
           f"{os.cpu_count()} CPUs) | wall [s] | evaluations / s | vs serial | "
           "same best genome as serial |")
     print("| --- | --- | --- | --- | --- |")

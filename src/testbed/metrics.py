@@ -14,6 +14,8 @@ from testbed.world import World
 # (still closing in when time ran out). A team at 1.5 m/s covers 45 m in that window.
 END_WINDOW_S = 30.0
 TRAPPED_PROGRESS_M = 1.0
+TIMEOUT_KINDS = (f"a timeout is 'trapped' when the team came less than {TRAPPED_PROGRESS_M:g} m "
+                 f"closer to its targets in the last {END_WINDOW_S:g} s, else 'slow'")
 
 
 def path_lengths(robot_pos: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from testbed.controllers import load_controller
 from testbed.episode import run_episode
 from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
-from testbed.metrics import END_WINDOW_S, TRAPPED_PROGRESS_M, end_label, end_note, episode_metrics
+from testbed.metrics import TIMEOUT_KINDS, end_label, end_note, episode_metrics
 from testbed.paper import PAPER, paper_ratio
 from testbed.reachability import check_scenario_map, grid_fine_enough, world_clearance_ratios
 from testbed.scenario import load_scenario
@@ -117,10 +117,10 @@ def write_report(controller_arg: str | None, out: Path,
             if videos and label == "trained":
                 _render(path, where / "history.npz", where / "video.mp4")
             all_metrics[f"{name}/{label}"] = m
+            shown = label if label == "apf" else "trained GFS"
             if not m["success"]:
-                notes.append(f"* {name}, {label if label == 'apf' else 'trained GFS'}: "
-                             f"{end_note(m)}")
-            rows.append(_row(label if label == "apf" else "trained GFS", m, m["meets_paper"]))
+                notes.append(f"* {name}, {shown}: {end_note(m)}")
+            rows.append(_row(shown, m, m["meets_paper"]))
         optimum = check_scenario_map(world).shortest_ratio
         all_metrics[f"{name}/shortest_ratio"] = optimum
         straight = m["straight_line_total_m"]
@@ -173,9 +173,7 @@ def write_report(controller_arg: str | None, out: Path,
         "| " + " | ".join("---" for _ in header.split("|")[1:-1]) + " |",
         *rows,
         "",
-        *([f"Episodes that did not succeed (a timeout is 'trapped' when the team came less "
-           f"than {TRAPPED_PROGRESS_M:g} m closer to its targets in the last "
-           f"{END_WINDOW_S:g} s, else 'slow'):", "", *notes, ""] if notes else []),
+        *([f"Episodes that did not succeed ({TIMEOUT_KINDS}):", "", *notes, ""] if notes else []),
         "Figures: `terrain_*.png` (elevation in 3-D and the traversability map), and per "
         "scenario and controller `trajectory.png`, `positions.png`, `obstacle_distance.png`, "
         "`attitude.png`, `history.npz` (and `video.mp4` with `--videos`).",

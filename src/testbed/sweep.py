@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from testbed.episode import run_episodes
 from testbed.errors import TestbedError
 from testbed.evaluate import _json_safe
 from testbed.generate import GeneratorSpec, generate
-from testbed.metrics import END_WINDOW_S, TRAPPED_PROGRESS_M, episode_metrics
+from testbed.metrics import TIMEOUT_KINDS, episode_metrics
 from testbed.physics import BACKENDS
 
 _BATCH = 32  # episodes stepped in lockstep
@@ -38,12 +39,8 @@ def _summary(label: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
     ratios = [r["path_ratio"] for r in ok]
     excess = [r["path_ratio"] / r["shortest_ratio"] for r in ok
               if math.isfinite(r["shortest_ratio"])]
-    reasons: dict[str, int] = {}
-    kinds: dict[str, int] = {}
-    for r in rows:
-        reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
-        if r["timeout_kind"]:
-            kinds[r["timeout_kind"]] = kinds.get(r["timeout_kind"], 0) + 1
+    reasons = Counter(r["reason"] for r in rows)
+    kinds = Counter(r["timeout_kind"] for r in rows if r["timeout_kind"])
     return {
         "controller": label, "episodes": n, "successes": len(ok),
         "success_rate": len(ok) / n if n else math.nan, "success_ci95": [low, high],
@@ -111,9 +108,7 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
                      f"{s['success_rate']:.2f} [{low:.2f}, {high:.2f}] | {ends} | "
                      f"{s['median_path_ratio']:.3f} | {s['median_path_over_shortest']:.3f} |")
     lines += ["", "Path ratios are over successful episodes; 'shortest' is the map's shortest "
-              "collision-free paths (testbed.reachability). A timeout is 'trapped' when the "
-              f"team came less than {TRAPPED_PROGRESS_M:g} m closer to its targets in the last "
-              f"{END_WINDOW_S:g} s, else 'slow'."]
+              "collision-free paths (testbed.reachability); " + TIMEOUT_KINDS + "."]
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     return summary
 
