@@ -8,6 +8,8 @@ from typing import Any
 
 import pytest
 
+from testbed.scenario_toml import to_toml
+
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
@@ -24,40 +26,6 @@ FLAT: dict[str, Any] = {
     },
     "limits": {"target_tolerance_m": 0.2, "collision_threshold_m": 1.0, "max_time_s": 60},
 }
-
-
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    return repr(v)
-
-
-def to_toml(doc: dict[str, Any]) -> str:
-    """A tiny TOML writer for scenario documents (tables, arrays of tables, scalars, lists)."""
-    lines: list[str] = []
-
-    def table(prefix: str, body: dict[str, Any]) -> None:
-        scalars = {k: v for k, v in body.items()
-                   if not isinstance(v, dict) and not (isinstance(v, list) and v
-                                                       and isinstance(v[0], dict))}
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines.extend(f"{k} = {_value(v)}" for k, v in scalars.items())
-        for k, v in body.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                table(name, v)
-            elif isinstance(v, list) and v and isinstance(v[0], dict):
-                for item in v:
-                    lines.append(f"[[{name}]]")
-                    lines.extend(f"{ik} = {_value(iv)}" for ik, iv in item.items())
-
-    table("", doc)
-    return "\n".join(lines) + "\n"
 
 
 @pytest.fixture

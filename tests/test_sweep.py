@@ -8,9 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from testbed.generate import GeneratorSpec, generate
+from testbed.generate import GeneratorSpec, generate, write_scenarios
+from testbed.generate import main as generate_main
 from testbed.reachability import check_scenario_map
+from testbed.scenario import load_scenario
 from testbed.sweep import main, success_interval, sweep
+from testbed.world import build_world
 
 # relief is peak to peak over the map: a smaller map needs less for the same slopes
 SMALL = GeneratorSpec(size_m=40.0, relief_m=0.6, min_distance_m=20.0, margin_m=5.0,
@@ -37,6 +40,36 @@ def test_generated_scenarios_are_solvable_and_non_trivial(seed: int) -> None:
     assert np.linalg.norm(centres[1] - centres[0]) >= SMALL.min_distance_m
     for c in centres:
         assert (c >= SMALL.margin_m - 1e-9).all() and (c <= 40.0 - SMALL.margin_m + 1e-9).all()
+
+
+def test_generated_scenario_files_load_back_to_the_same_world(tmp_path) -> None:  # noqa: ANN001
+    paths = write_scenarios(3, 2, tmp_path, SMALL)
+    assert [p.name for p in paths] == ["gen-3.toml", "gen-4.toml"]
+    for seed, path in zip((3, 4), paths, strict=True):
+        g = generate(seed, SMALL)
+        world = build_world(load_scenario(path))
+        assert np.array_equal(world.elevation.elevation, g.world.elevation.elevation)
+        assert np.array_equal(world.tmap.traversable, g.world.tmap.traversable)
+        assert np.array_equal(world.scenario.team.initial, g.world.scenario.team.initial)
+        assert np.array_equal(world.scenario.team.target, g.world.scenario.team.target)
+        assert world.scenario.limits == g.world.scenario.limits
+    again = write_scenarios(3, 1, tmp_path / "again", SMALL)[0]
+    assert again.read_text() == paths[0].read_text()
+
+
+def test_generate_cli_writes_files_and_refuses_bad_input(tmp_path, capsys) -> None:  # noqa: ANN001
+    assert generate_main(["--seed", "7", "--out", str(tmp_path / "gen")]) == 0
+    assert load_scenario(tmp_path / "gen" / "gen-7.toml").name == "gen-7"
+    (tmp_path / "file").write_text("x")
+    for argv in (["--count", "0", "--out", str(tmp_path)],
+                 ["--seed", "-1", "--out", str(tmp_path)],
+                 ["--out", str(tmp_path / "file")]):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exc:
+            raise SystemExit(generate_main(argv))
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, argv
 
 
 def test_bad_generator_settings_are_refused() -> None:

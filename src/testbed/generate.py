@@ -1,16 +1,18 @@
-"""Random solvable transport scenarios on generated fBm maps, for success rates over many maps."""
+"""Random solvable transport scenarios on fBm maps; CLI: ``python -m testbed.generate``."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
 from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
 from testbed.scenario import LimitsSpec, ObjectSpec, TraversabilitySpec, parse_scenario
+from testbed.scenario_toml import to_toml
 from testbed.world import World, box_corners, build_world
 
 
@@ -66,12 +68,15 @@ class Generated:
         world: Its built world (the scenario is ``world.scenario``).
         check: Its map check (clearance, corridor, shortest paths).
         tries: Draws it took.
+        doc: The scenario document, as a scenario file's TOML parses
+            (`testbed.scenario_toml.to_toml` writes it).
     """
 
     seed: int
     world: World
     check: ScenarioCheck
     tries: int
+    doc: dict = field(repr=False, compare=False)  # the scenario document (`scenario_toml`)
 
 
 def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
@@ -126,5 +131,42 @@ def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
                 and chk.corridor_exists and not math.isinf(chk.shortest_ratio)
                 and (not spec.blocked or chk.straight_line_blocked(
                     world.scenario.limits.collision_threshold_m))):
-            return Generated(seed=int(seed), world=world, check=chk, tries=tries)
+            return Generated(seed=int(seed), world=world, check=chk, tries=tries, doc=doc)
     raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws")
+
+
+def write_scenarios(first_seed: int, count: int, out: Path,
+                    spec: GeneratorSpec | None = None) -> list[Path]:
+    """Generate scenarios from seeds ``first_seed .. first_seed + count - 1`` and write each
+    as ``out/gen-<seed>.toml``, a scenario file that loads back to the same world."""
+    prepare_out_dir(out)
+    paths = []
+    for seed in range(first_seed, first_seed + count):
+        g = generate(seed, spec)
+        path = out / f"{g.doc['name']}.toml"
+        path.write_text(to_toml(g.doc), encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = ArgParser(prog="python -m testbed.generate",
+                  description="Write generated scenarios (fBm maps with the paper test map's "
+                              "statistics, random solvable team poses) as scenario files, "
+                              "e.g. for `python -m testbed.train --scenarios DIR/*.toml`.")
+    p.add_argument("--seed", type=int_at_least(0), default=2000, help="seed of the first map")
+    p.add_argument("--count", type=int_at_least(1), default=1, help="number of scenarios")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    args = p.parse_args(argv)
+
+    def body() -> int:
+        for path in write_scenarios(args.seed, args.count, args.out):
+            print(f"wrote {path}")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
