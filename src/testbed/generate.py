@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class Generated:
     world: World
     check: ScenarioCheck
     tries: int
-    doc: dict = field(repr=False, compare=False)  # the scenario document (`scenario_toml`)
+    doc: dict[str, Any] = field(repr=False, compare=False)
 
 
 def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
