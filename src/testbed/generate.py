@@ -14,7 +14,7 @@ from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
 from testbed.scenario import LimitsSpec, ObjectSpec, TraversabilitySpec, parse_scenario
 from testbed.scenario_toml import to_toml
-from testbed.world import World, box_corners, build_world
+from testbed.world import Pose2D, World, box_corners, build_world
 
 
 @dataclass(frozen=True)
@@ -82,9 +82,7 @@ class Generated:
 
 def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
     """The default object's corners (robot order of the paper's tables) about a centre."""
-    corners = box_corners(ObjectSpec().size_m)
-    c, s = math.cos(yaw), math.sin(yaw)
-    pts = centre + corners @ np.array([[c, s], [-s, c]])
+    pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(box_corners(ObjectSpec().size_m))
     return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
 
 

@@ -11,7 +11,7 @@ from scipy import ndimage, sparse
 from scipy.sparse.csgraph import dijkstra
 
 from testbed.traversability import NearestObstacle
-from testbed.world import World, object_vertices
+from testbed.world import Pose2D, World, object_vertices
 
 
 @dataclass(frozen=True)
@@ -154,8 +154,7 @@ def _symmetry_order(offsets: np.ndarray, tol_m: float = 1e-6) -> int:
     onto itself (4 for a square team, 2 for a rectangle, 1 for no symmetry)."""
     rel = offsets - offsets.mean(axis=0)
     for k in range(len(rel), 1, -1):
-        a = 2.0 * math.pi / k
-        turned = rel @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        turned = Pose2D(0.0, 0.0, 2.0 * math.pi / k).apply(rel)
         gaps = np.linalg.norm(turned[:, None, :] - rel[None, :, :], axis=-1)
         if (gaps.min(axis=1) < tol_m).all():
             return k
@@ -215,8 +214,7 @@ def team_clearance_ratios(nearest: NearestObstacle, extent_m: tuple[float, float
     span = 360.0 / _symmetry_order(offsets)
     best = np.zeros(grid.shape[0])  # over yaws, the largest smallest robot clearance
     for deg in np.arange(0.0, span, yaw_step_deg):
-        a = math.radians(deg)
-        arm = rel @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        arm = Pose2D(0.0, 0.0, math.radians(deg)).apply(rel)
         _, dist = nearest.query(grid[:, None, :] + arm[None, :, :])
         np.maximum(best, dist.min(axis=1), out=best)
     best = best.reshape(ys.size, xs.size)
