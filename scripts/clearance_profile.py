@@ -11,12 +11,11 @@ Run: ``python scripts/clearance_profile.py [scenarios/*.toml] [--clearance 1.0 1
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
+from testbed.cli import ArgParser, positive_float, run_cli
 from testbed.errors import TestbedError
-from testbed.paper import paper_ratio
+from testbed.paper import PAPER, paper_ratio
 from testbed.reachability import check_scenario_map, world_clearance_ratios
 from testbed.scenario import load_scenario
 from testbed.world import build_world
@@ -25,34 +24,33 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgParser(prog="scripts/clearance_profile.py", description=__doc__.splitlines()[0])
     p.add_argument("scenarios", nargs="*", type=Path,
                    default=sorted((ROOT / "scenarios").glob("*.toml")))
-    p.add_argument("--clearance", nargs="+", type=float, default=[1.0, 1.1, 1.2, 1.3, 1.5])
-    p.add_argument("--spacing", type=float, default=0.125, help="grid of the team's centre [m]")
+    p.add_argument("--clearance", nargs="+", type=positive_float,
+                   default=[1.0, 1.1, 1.2, 1.3, 1.5])
+    p.add_argument("--spacing", type=positive_float, default=0.125,
+                   help="grid of the team's centre [m]")
     a = p.parse_args(argv)
-    head = " | ".join(f"team, {c:g} m" for c in a.clearance)
-    print(f"| scenario | per robot, threshold | {head} | paper |")
-    print("| --- | --- | " + " | ".join("---" for _ in a.clearance) + " | --- |")
-    for path in a.scenarios:
-        try:
+
+    def body() -> int:
+        head = " | ".join(f"team, {c:g} m" for c in a.clearance)
+        print(f"| scenario | per robot, threshold | {head} | paper |")
+        print("| --- | --- | " + " | ".join("---" for _ in a.clearance) + " | --- |")
+        for path in a.scenarios:
             world = build_world(load_scenario(path))
-            team = world_clearance_ratios(world, a.clearance, spacing_m=a.spacing)
-            sc = world.scenario
-        except TestbedError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        except ValueError as exc:
-            print(f"error: {path}: {exc}", file=sys.stderr)
-            return 2
-        try:
-            paper = f"{paper_ratio(sc.name):.3f}"
-        except KeyError:  # not one of the paper's scenarios
-            paper = "-"
-        cells = " | ".join(f"{r:.3f}" for r in team)
-        print(f"| {sc.name} | {check_scenario_map(world).shortest_ratio:.3f} | {cells} | "
-              f"{paper} |", flush=True)
-    return 0
+            try:
+                team = world_clearance_ratios(world, a.clearance, spacing_m=a.spacing)
+            except ValueError as exc:  # a grid too large to search
+                raise TestbedError(f"{path}: {exc}") from None
+            name = world.scenario.name
+            paper = f"{paper_ratio(name):.3f}" if name in PAPER else "-"
+            cells = " | ".join(f"{r:.3f}" for r in team)
+            print(f"| {name} | {check_scenario_map(world).shortest_ratio:.3f} | {cells} | "
+                  f"{paper} |", flush=True)
+        return 0
+
+    return run_cli(body)
 
 
 if __name__ == "__main__":
