@@ -12,6 +12,7 @@ from testbed.generate import GeneratorSpec, generate, write_scenarios
 from testbed.generate import main as generate_main
 from testbed.reachability import check_scenario_map
 from testbed.scenario import load_scenario
+from testbed.scenario_toml import to_toml
 from testbed.sweep import main, success_interval, sweep
 from testbed.world import build_world
 
@@ -63,7 +64,14 @@ def test_generate_cli_writes_files_and_refuses_bad_input(tmp_path, capsys) -> No
     (tmp_path / "file").write_text("x")
     for argv in (["--count", "0", "--out", str(tmp_path)],
                  ["--seed", "-1", "--out", str(tmp_path)],
-                 ["--out", str(tmp_path / "file")]):
+                 ["--out", str(tmp_path / "file")],
+                 ["--hurst", "1", "--out", str(tmp_path)],
+                 ["--relief-m", "nan", "--out", str(tmp_path)],
+                 ["--clearance-m", "-1", "--out", str(tmp_path)],
+                 ["--size-m", "40", "--out", str(tmp_path)],  # min distance 60 m cannot fit
+                 ["--max-tries", "0", "--out", str(tmp_path)],
+                 ["--resolution-m", "30", "--size-m", "40", "--margin-m", "5",
+                  "--min-distance-m", "20", "--max-tries", "2", "--out", str(tmp_path)]):
         capsys.readouterr()
         with pytest.raises(SystemExit) as exc:
             raise SystemExit(generate_main(argv))
@@ -72,11 +80,39 @@ def test_generate_cli_writes_files_and_refuses_bad_input(tmp_path, capsys) -> No
         assert len(err.splitlines()) == 1 and "Traceback" not in err, argv
 
 
+def test_generator_options_reach_the_scenarios(tmp_path) -> None:  # noqa: ANN001
+    """The CLIs' --<field> options give the same scenarios as that GeneratorSpec."""
+    argv = ["--size-m", "40", "--relief-m", "0.6", "--min-distance-m", "20", "--margin-m", "5",
+            "--max-time-s", "60", "--seed", "3", "--count", "2", "--out", str(tmp_path)]
+    assert generate_main(argv) == 0
+    assert [p.name for p in sorted(tmp_path.glob("*.toml"))] == ["gen-3.toml", "gen-4.toml"]
+    assert (tmp_path / "gen-3.toml").read_text() == to_toml(generate(3, SMALL).doc)
+    assert load_scenario(tmp_path / "gen-4.toml").limits.max_time_s == 60.0
+    sweep_argv = ["--maps", "1", "--seed", "3", "--physics", "kinematic", "--controller", "apf",
+                  "--out", str(tmp_path / "sweep"), *argv[:10]]
+    assert main(sweep_argv) == 0
+    doc = json.loads((tmp_path / "sweep" / "sweep.json").read_text())
+    assert doc["generator"] == {**SMALL.__dict__}
+    terrain = generate(3, SMALL).world.scenario.terrain
+    assert doc["episodes"]["apf"][0]["terrain_seed"] == terrain.fbm.seed
+
+
+def test_unblocked_scenarios_may_have_a_clear_straight_path() -> None:
+    spec = GeneratorSpec(**{**SMALL.__dict__, "blocked": False})
+    clear = [s for s in range(20)
+             if not generate(s, spec).check.straight_line_blocked(1.0)]
+    assert clear  # with relief this low, some draws leave the straight line clear
+
+
 def test_bad_generator_settings_are_refused() -> None:
     with pytest.raises(ValueError, match="min_distance_m"):
         GeneratorSpec(size_m=40.0, margin_m=5.0, min_distance_m=60.0)
     with pytest.raises(ValueError):
         GeneratorSpec(max_tries=0)
+    for bad in ({"hurst": 0.0}, {"relief_m": -1.0}, {"cutoff_m": float("inf")},
+                {"clearance_m": -0.5}, {"size_m": float("nan")}):
+        with pytest.raises(ValueError):
+            GeneratorSpec(**bad)
 
 
 def test_wilson_interval_matches_the_formula() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, finite_float, int_at_least, prepare_out_dir, run_cli
 from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
 from testbed.scenario import LimitsSpec, ObjectSpec, TraversabilitySpec, parse_scenario
@@ -51,13 +52,62 @@ class GeneratorSpec:
     max_tries: int = 100
 
     def __post_init__(self) -> None:
-        span = math.sqrt(2.0) * (self.size_m - 2 * self.margin_m)
+        for name, value in self.__dict__.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value}")
         if self.size_m <= 0 or self.resolution_m <= 0 or self.margin_m < 2:
             raise ValueError("size_m and resolution_m must be positive and margin_m >= 2")
+        if not 0.0 < self.hurst < 1.0:
+            raise ValueError(f"hurst must be in (0, 1), got {self.hurst:g}")
+        if self.relief_m < 0 or self.cutoff_m < 0 or self.clearance_m < 0:
+            raise ValueError("relief_m, cutoff_m and clearance_m must be >= 0")
+        span = math.sqrt(2.0) * (self.size_m - 2 * self.margin_m)
         if not 0 < self.min_distance_m < span:
-            raise ValueError(f"min_distance_m must be in (0, {span:.1f}) for this map and margin")
+            raise ValueError(f"min_distance_m must be in (0, {max(span, 0.0):.1f}) for this map "
+                             "and margin")
         if self.max_tries < 1 or self.max_time_s <= 0:
             raise ValueError("max_tries and max_time_s must be positive")
+
+
+# the CLIs' options for the GeneratorSpec fields: --<field with dashes>
+_OPTION_HELP = {
+    "size_m": "side of the square map [m]",
+    "resolution_m": "grid spacing [m]",
+    "hurst": "fBm Hurst exponent, in (0, 1)",
+    "relief_m": "fBm peak-to-peak relief over the map [m]",
+    "cutoff_m": "shortest fBm wavelength [m]",
+    "min_distance_m": "smallest start-to-target distance of the team's centre [m]",
+    "margin_m": "smallest distance of the team's centre from the map edge [m]",
+    "clearance_m": "smallest robot-to-obstacle distance at the start and target [m]",
+    "max_time_s": "episode time limit [s]",
+    "max_tries": "draws per scenario before giving up",
+}
+
+
+def add_generator_options(p: argparse.ArgumentParser) -> None:
+    """Add an option for every `GeneratorSpec` field (``--size-m``, ..., ``--unblocked``)."""
+    g = p.add_argument_group("generated maps", "how scenarios are drawn (defaults: the "
+                             "statistics of the paper test map)")
+    d = GeneratorSpec()
+    for name, what in _OPTION_HELP.items():
+        default = getattr(d, name)
+        count = isinstance(default, int)
+        g.add_argument("--" + name.replace("_", "-"), dest=f"gen_{name}", default=default,
+                       type=int_at_least(1) if count else finite_float,
+                       metavar="N" if count else "X",
+                       help=f"{what} (default {default:g})")
+    g.add_argument("--unblocked", dest="gen_unblocked", action="store_true",
+                   help="also accept scenarios where driving straight does not collide")
+
+
+def generator_spec(p: argparse.ArgumentParser, args: argparse.Namespace) -> GeneratorSpec:
+    """The `GeneratorSpec` of options added by `add_generator_options`; a bad one is a usage
+    error (one line, exit status 2)."""
+    try:
+        return GeneratorSpec(**{name: getattr(args, f"gen_{name}") for name in _OPTION_HELP},
+                             blocked=not args.gen_unblocked)
+    except ValueError as exc:
+        p.error(f"generated maps: {exc}")
 
 
 @dataclass(frozen=True)
@@ -119,11 +169,13 @@ def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
     """
     spec = spec or GeneratorSpec()
     rng = np.random.default_rng([int(seed), 0x5EED])
+    last_error = None
     for tries in range(1, spec.max_tries + 1):
         doc = _draw(rng, spec, f"gen-{seed}")
         try:
             world = build_world(parse_scenario(doc, Path.cwd()))
-        except TestbedError:
+        except TestbedError as exc:
+            last_error = exc
             continue
         chk = check_scenario_map(world)
         if (chk.start_clearance_m >= spec.clearance_m and chk.goal_clearance_m >= spec.clearance_m
@@ -131,7 +183,8 @@ def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
                 and (not spec.blocked or chk.straight_line_blocked(
                     world.scenario.limits.collision_threshold_m))):
             return Generated(seed=int(seed), world=world, check=chk, tries=tries, doc=doc)
-    raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws")
+    why = f" (the last draw: {last_error})" if last_error is not None else ""
+    raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws{why}")
 
 
 def write_scenarios(first_seed: int, count: int, out: Path,
@@ -157,10 +210,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int_at_least(0), default=2000, help="seed of the first map")
     p.add_argument("--count", type=int_at_least(1), default=1, help="number of scenarios")
     p.add_argument("--out", type=Path, required=True, help="output directory")
+    add_generator_options(p)
     args = p.parse_args(argv)
+    spec = generator_spec(p, args)
 
     def body() -> int:
-        for path in write_scenarios(args.seed, args.count, args.out):
+        for path in write_scenarios(args.seed, args.count, args.out, spec):
             print(f"wrote {path}")
         return 0
 

@@ -17,7 +17,7 @@ from testbed.controllers import load_controller
 from testbed.episode import run_episodes
 from testbed.errors import TestbedError
 from testbed.evaluate import _json_safe
-from testbed.generate import GeneratorSpec, generate
+from testbed.generate import GeneratorSpec, add_generator_options, generate, generator_spec
 from testbed.metrics import TIMEOUT_KINDS, episode_metrics
 from testbed.physics import BACKENDS
 
@@ -122,10 +122,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int_at_least(0), default=1000, help="seed of the first map")
     p.add_argument("--physics", choices=BACKENDS, default="mujoco")
     p.add_argument("--out", type=Path, required=True)
+    add_generator_options(p)
     args = p.parse_args(argv)
+    spec = generator_spec(p, args)
 
     def body() -> int:
-        sweep(args.controller, args.maps, args.seed, args.physics, args.out)
+        sweep(args.controller, args.maps, args.seed, args.physics, args.out, spec)
         print((args.out / "summary.md").read_text())
         print(f"wrote {args.out / 'summary.md'}")
         return 0
