@@ -18,14 +18,14 @@ Run: ``python scripts/design_map.py --seeds 0 200``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
+from testbed.cli import ArgParser, finite_float, int_at_least, positive_float, run_cli
 from testbed.errors import TestbedError
-from testbed.paper import paper_ratio
+from testbed.evaluate import scenario_argument
+from testbed.paper import PAPER, paper_ratio
 from testbed.reachability import check_scenario_map
 from testbed.scenario import FbmSpec, load_scenario
 from testbed.world import build_world
@@ -45,53 +45,79 @@ def max_slope_near(world, radius: float) -> float:  # noqa: ANN001
     return float(np.nanmax(t.slope_deg[near]))
 
 
-def main() -> None:
+def _share(text: str) -> float:
+    value = finite_float(text)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(text)
+    return value
+
+
+_share.__name__ = "share in [0, 1]"
+
+
+def main(argv: list[str] | None = None) -> int:
     """Print the seeds that pass."""
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
-    p.add_argument("--seeds", type=int, nargs=2, default=(0, 100))
-    p.add_argument("--hurst", type=float, default=0.9)
-    p.add_argument("--relief", type=float, default=1.4)
-    p.add_argument("--cutoff", type=float, default=8.0)
-    p.add_argument("--clearance", type=float, default=1.5)
-    p.add_argument("--flat", type=float, default=2.0)
-    p.add_argument("--optimal-share", type=float, default=0.5)
+    p = ArgParser(prog="scripts/design_map.py", description=__doc__.splitlines()[0])
+    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS),
+                   help="scenario files, or names in scenarios/ (default: test-1..3)")
+    p.add_argument("--seeds", type=int_at_least(0), nargs=2, default=(0, 100),
+                   metavar=("FIRST", "END"), help="seeds FIRST..END-1")
+    p.add_argument("--hurst", type=finite_float, default=0.9, help="in (0, 1)")
+    p.add_argument("--relief", type=finite_float, default=1.4, help="peak to peak [m], >= 0")
+    p.add_argument("--cutoff", type=finite_float, default=8.0, help="[m], >= 0")
+    p.add_argument("--clearance", type=finite_float, default=1.5, help="[m]")
+    p.add_argument("--flat", type=positive_float, default=2.0, help="[deg]")
+    p.add_argument("--optimal-share", type=_share, default=0.5, help="in [0, 1]")
     p.add_argument("--verbose", action="store_true")
-    p.add_argument("--min-obstacles", type=float, default=0.10)
-    a = p.parse_args()
-    root = Path(__file__).resolve().parents[1] / "scenarios"
-    base = [load_scenario(root / f"{n}.toml") for n in a.scenarios]
-    for seed in range(*a.seeds):
-        fbm = FbmSpec(seed=seed, hurst=a.hurst, relief_m=a.relief, cutoff_m=a.cutoff)
-        ok, notes, frac = True, [], 0.0
-        for sc in base:
-            terrain = dataclasses.replace(sc.terrain, fbm=fbm)
-            try:
-                world = build_world(dataclasses.replace(sc, terrain=terrain))
-            except TestbedError as exc:
-                ok, notes = False, [str(exc)[:60]]
-                break
-            frac = float(world.tmap.obstacles.mean())
-            chk = check_scenario_map(world)
-            slope = max_slope_near(world, 1.5)
-            bound = 1.0 + a.optimal_share * (paper_ratio(sc.name) - 1.0)
-            good = (frac >= a.min_obstacles and chk.shortest_ratio <= bound
-                    and chk.start_clearance_m >= a.clearance and chk.goal_clearance_m >= a.clearance
-                    and slope <= a.flat
-                    and chk.straight_line_blocked(sc.limits.collision_threshold_m)
-                    and chk.corridor_exists)
-            notes.append(f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/"
-                         f"{chk.goal_clearance_m:.1f} line {chk.straight_min_distance_m:.2f}"
-                         f" corr {chk.corridor_exists} best {chk.shortest_ratio:.3f}"
-                         f" (<= {bound:.3f})")
-            ok &= good
-            if not ok and not a.verbose:
-                break
-        if ok or a.verbose:
-            verdict = "PASS" if ok else "fail"
-            print(f"seed {seed}: {verdict} obstacles {100 * frac:.1f}% | " + " | ".join(notes),
-                  flush=True)
+    p.add_argument("--min-obstacles", type=_share, default=0.10, help="in [0, 1]")
+    a = p.parse_args(argv)
+    if not 0.0 < a.hurst < 1.0 or a.relief < 0 or a.cutoff < 0:
+        p.error("need 0 < --hurst < 1, --relief >= 0 and --cutoff >= 0")
+
+    def body() -> int:
+        base = [load_scenario(scenario_argument(n)) for n in a.scenarios]
+        for sc in base:  # only the paper's scenarios have a ratio to compare with
+            if sc.name not in PAPER:
+                raise TestbedError(f"{sc.name}: not one of the paper's scenarios "
+                                   f"({', '.join(PAPER)})")
+        for seed in range(*a.seeds):
+            _check_seed(seed, base, a)
+        return 0
+
+    return run_cli(body)
+
+
+def _check_seed(seed: int, base: list, a) -> None:  # noqa: ANN001
+    fbm = FbmSpec(seed=seed, hurst=a.hurst, relief_m=a.relief, cutoff_m=a.cutoff)
+    ok, notes, frac = True, [], 0.0
+    for sc in base:
+        terrain = dataclasses.replace(sc.terrain, fbm=fbm)
+        try:
+            world = build_world(dataclasses.replace(sc, terrain=terrain))
+        except TestbedError as exc:
+            ok, notes = False, [str(exc)[:60]]
+            break
+        frac = float(world.tmap.obstacles.mean())
+        chk = check_scenario_map(world)
+        slope = max_slope_near(world, 1.5)
+        bound = 1.0 + a.optimal_share * (paper_ratio(sc.name) - 1.0)
+        good = (frac >= a.min_obstacles and chk.shortest_ratio <= bound
+                and chk.start_clearance_m >= a.clearance and chk.goal_clearance_m >= a.clearance
+                and slope <= a.flat
+                and chk.straight_line_blocked(sc.limits.collision_threshold_m)
+                and chk.corridor_exists)
+        notes.append(f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/"
+                     f"{chk.goal_clearance_m:.1f} line {chk.straight_min_distance_m:.2f}"
+                     f" corr {chk.corridor_exists} best {chk.shortest_ratio:.3f}"
+                     f" (<= {bound:.3f})")
+        ok &= good
+        if not ok and not a.verbose:
+            break
+    if ok or a.verbose:
+        verdict = "PASS" if ok else "fail"
+        print(f"seed {seed}: {verdict} obstacles {100 * frac:.1f}% | " + " | ".join(notes),
+              flush=True)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,9 +19,10 @@ from testbed import map as map_cli
 from testbed import sweep as sweep_cli
 from testbed import train as train_cli
 from testbed.errors import TerrainError
+from testbed.scenario_toml import to_toml
 from testbed.terrain import load_dem
 
-from conftest import MOLA_DEM
+from conftest import FLAT, MOLA_DEM
 
 
 def _one_line(capsys, code: int, *fragments: str) -> str:  # noqa: ANN001
@@ -68,6 +70,17 @@ def test_bad_training_option(tmp_path, capsys, option: str, value: str, fragment
         train_cli.main([option, value, "--out", str(tmp_path / "run")])
     _one_line(capsys, exc.value.code, option, fragment)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("main", [evaluate_cli.main, map_cli.main, sweep_cli.main, train_cli.main])
+def test_an_empty_output_path_is_refused(tmp_path, capsys, monkeypatch, main) -> None:  # noqa: ANN001
+    """--out "" would write into the current directory."""
+    monkeypatch.chdir(tmp_path)
+    argv = ["--out", ""] if main is not map_cli.main else ["x.toml", "--out", ""]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    _one_line(capsys, exc.value.code, "--out", "not a path")
+    assert not any(tmp_path.iterdir())
 
 
 def test_zero_generations_trains_none(tmp_path, write_scenario, flat_doc) -> None:  # noqa: ANN001
@@ -174,6 +187,93 @@ def _geotiff(path: Path, data: np.ndarray, transform: Any, crs: str | None) -> P
     return path
 
 
+def test_dem_units_are_read_from_the_crs_and_the_band(tmp_path: Path) -> None:
+    """Feet, grads and km are converted; the same ground in other units gives the same map."""
+    import rasterio
+    from rasterio.transform import Affine
+
+    data = np.arange(64, dtype=np.float32).reshape(8, 8)
+    feet = 'LOCAL_CS["local",UNIT["US survey foot",0.304800609601219]]'
+    m = load_dem(_geotiff(tmp_path / "ft.tif", data, Affine(2.0, 0, 0, 0, -2.0, 16.0), feet))
+    assert m.dx == pytest.approx(2.0 * 1200 / 3937, rel=1e-12)
+    degrees = 'GEOGCS["d",DATUM["d",SPHEROID["s",3396190,0]],PRIMEM["p",0],UNIT["degree",' \
+              '0.0174532925199433]]'
+    grads = degrees.replace('UNIT["degree",0.0174532925199433]', 'UNIT["grad",0.015707963267949]')
+    deg = load_dem(_geotiff(tmp_path / "deg.tif", data, Affine(0.01, 0, 10, 0, -0.01, 20), degrees))
+    g = 1 / 0.9  # grads per degree
+    grd = load_dem(_geotiff(tmp_path / "grad.tif", data,
+                            Affine(0.01 * g, 0, 10 * g, 0, -0.01 * g, 20 * g), grads))
+    assert (grd.dx, grd.dy) == pytest.approx((deg.dx, deg.dy), rel=1e-9)
+    assert deg.dy == pytest.approx(3396190 * np.radians(0.01), rel=1e-12)
+    with rasterio.open(tmp_path / "ft.tif", "r+") as ds:
+        ds.units = ["km"]
+    assert np.nanmax(load_dem(tmp_path / "ft.tif").elevation) == pytest.approx(63_000.0)
+    with rasterio.open(tmp_path / "ft.tif", "r+") as ds:
+        ds.units = ["furlong"]
+    with pytest.raises(TerrainError, match="furlong"):
+        load_dem(tmp_path / "ft.tif")
+    geocentric = _geotiff(tmp_path / "xyz.tif", data, Affine(1, 0, 0, 0, -1, 8), "EPSG:4978")
+    with pytest.raises(TerrainError, match="neither geographic, projected nor local"):
+        load_dem(geocentric)
+
+
+def test_a_dem_too_large_is_refused_before_it_is_read(tmp_path: Path) -> None:
+    import rasterio
+    from rasterio.transform import Affine
+
+    path = tmp_path / "big.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=6000, height=5000, count=1, dtype="uint8",
+                       crs="EPSG:32633", transform=Affine(1, 0, 5e5, 0, -1, 4e6), tiled=True,
+                       compress="deflate", sparse_ok=True):
+        pass  # no block written: a few kB on disk, 30M cells
+    with pytest.raises(TerrainError, match="30,000,000 cells is too large"):
+        load_dem(path)
+    assert load_dem(path, window=(0, 0, 100, 100)).elevation.shape == (100, 100)
+
+
+@pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")  # writing it
+def test_a_raster_without_georeferencing_is_one_line(write_scenario, flat_doc, tmp_path,  # noqa: ANN001
+                                                     capsys) -> None:
+    import rasterio
+
+    plain = tmp_path / "plain.tif"
+    with rasterio.open(plain, "w", driver="GTiff", width=40, height=40, count=1,
+                       dtype="uint8") as ds:
+        ds.write(np.zeros((40, 40), dtype=np.uint8), 1)
+    flat_doc["terrain"] = {"source": "dem", "path": str(plain)}
+    _one_line(capsys, map_cli.main([str(write_scenario(flat_doc)), "--out", str(tmp_path / "m")]),
+              "no coordinate reference system")
+
+
+@pytest.mark.parametrize("source", ["dem", "file"])
+def test_terrain_paths_that_cannot_be_resolved(write_scenario, flat_doc, tmp_path, capsys,  # noqa: ANN001
+                                               source: str) -> None:
+    (tmp_path / "loop_a").symlink_to(tmp_path / "loop_b")
+    (tmp_path / "loop_b").symlink_to(tmp_path / "loop_a")
+    for path, fragment in (("a\0b.tif", "must be a file path"), ("", "must be a file path"),
+                           (str(tmp_path / "loop_a"), "loop_a")):
+        flat_doc["terrain"] = {"source": source, "path": path}
+        if source == "file":
+            flat_doc["terrain"]["resolution_m"] = 0.5
+        capsys.readouterr()
+        _one_line(capsys, map_cli.main([str(write_scenario(flat_doc)), "--out",
+                                        str(tmp_path / "m")]), fragment)
+
+
+@pytest.mark.parametrize("name", ["../escape", "/tmp/abs", "a/b", "a\\b", ".", "..", "a\0b",
+                                  "tab\there", "x" * 101, "pipe|name"])
+def test_scenario_names_must_be_folder_names(write_scenario, flat_doc, tmp_path, capsys,  # noqa: ANN001
+                                             name: str) -> None:
+    """A name names an output folder, so it may not leave --out or break a file name."""
+    flat_doc["name"] = name
+    other = write_scenario({**flat_doc, "name": "other"})
+    out = tmp_path / "nested" / "out"
+    _one_line(capsys, evaluate_cli.main(["--scenario", str(write_scenario(flat_doc)),
+                                         "--scenario", str(other), "--physics", "kinematic",
+                                         "--out", str(out)]), "name")
+    assert not out.exists() and not any((tmp_path / "nested").glob("*"))
+
+
 def test_truncated_dem(tmp_path: Path) -> None:
     cut = tmp_path / "cut.tif"
     cut.write_bytes(MOLA_DEM.read_bytes()[:20_000])
@@ -206,9 +306,16 @@ def test_dem_with_impossible_latitudes(tmp_path: Path) -> None:
     ('{"type": "gfs", "genome": [0.5], "universes": {}}', "genome"),
     ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
     ('{"type": "apf", "params": {"k_att": NaN}}', "finite"),
-    ('{"type": "apf", "params": {"v_max": -4}}', "non-negative"),
-    ('{"type": "apf", "params": {"k_att": 1' + "0" * 400 + "}}", "must be numbers"),
-], ids=["short-genome", "deep-nesting", "apf-nan", "apf-negative", "apf-huge-int"])
+    ('{"type": "apf", "params": {"v_max": -4}}', "finite number >= 0"),
+    ('{"type": "apf", "params": {"k_att": 1' + "0" * 400 + "}}", "finite number >= 0"),
+    ('{"type": "apf", "params": {"k_att": "5"}}', "finite number >= 0"),
+    ('{"type": "apf", "params": {"k_att": true}}', "finite number >= 0"),
+    ('{"type": "apf", "params": {"influence_m": 0.8}}', "must exceed 'margin_m'"),
+    ('{"type": "apf", "params": {"influence_m": 0.5}}', "must exceed 'margin_m'"),
+    ('{"type": "apf", "params": {"goal_radius_m": 0}}', "goal_radius_m"),
+], ids=["short-genome", "deep-nesting", "apf-nan", "apf-negative", "apf-huge-int", "apf-string",
+        "apf-bool", "apf-influence-at-the-default-margin", "apf-influence-under-it",
+        "apf-zero-goal-radius"])
 def test_bad_controller_values(write_scenario, flat_doc, tmp_path, capsys, text: str,  # noqa: ANN001
                                fragment: str) -> None:
     bad = tmp_path / "c.json"
@@ -218,9 +325,25 @@ def test_bad_controller_values(write_scenario, flat_doc, tmp_path, capsys, text:
                                          "--out", str(tmp_path / "e")]), fragment)
 
 
+def test_unusual_but_valid_controller_files(tmp_path) -> None:  # noqa: ANN001
+    from testbed.controller import APFController
+    from testbed.controllers import load_controller
+
+    apf = tmp_path / "apf.json"
+    apf.write_text('{"type": "apf", "params": {"margin_m": 2, "k_att": 1}}')
+    assert load_controller(str(apf))[0] == APFController(margin_m=2.0, k_att=1.0)
+    shipped = Path(__file__).parents[1] / "models" / "controller.json"
+    bom = tmp_path / "bom.json"  # written by an editor that adds a byte-order mark
+    bom.write_bytes(b"\xef\xbb\xbf" + shipped.read_bytes())
+    assert np.array_equal(load_controller(str(bom))[0].genomes,
+                          load_controller(str(shipped))[0].genomes)
+
+
 @pytest.mark.parametrize(("universe", "genome_gene"), [
-    ("NaN", 0.5), ("1e400", 0.5), ("2.0", int("1" + "0" * 400))],
-    ids=["nan-universe", "infinite-universe", "huge-int-gene"])
+    ("NaN", 0.5), ("1e400", 0.5), ("2.0", int("1" + "0" * 400)), ('"5"', 0.5), ("true", 0.5),
+    ("1e300", 0.5), ("0", 0.5), ("-3", 0.5)],
+    ids=["nan-universe", "infinite-universe", "huge-int-gene", "string-universe",
+         "bool-universe", "huge-universe", "zero-universe", "negative-universe"])
 def test_bad_gfs_numbers(write_scenario, flat_doc, tmp_path, capsys, universe: str,  # noqa: ANN001
                          genome_gene: float) -> None:
     doc = json.loads((Path(__file__).parents[1] / "models" / "controller.json").read_text())
@@ -251,6 +374,95 @@ def test_resume_with_a_damaged_checkpoint_prints_only_the_error(write_scenario, 
         _one_line(capsys, train_cli.main(["--resume", str(out)]), "checkpoint")
 
 
+class _RunsCode:
+    """A pickle that runs a command when loaded."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple:
+        return (os.system, (f"touch {self.marker}",))
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory) -> Path:  # noqa: ANN001
+    """A finished tiny training run (copy it before damaging it)."""
+    base = tmp_path_factory.mktemp("small_run")
+    (base / "flat.toml").write_text(to_toml(FLAT), encoding="utf-8")
+    assert _train(base / "flat.toml", base / "run") == 0
+    return base / "run"
+
+
+def _copy_of(run: Path, tmp_path: Path) -> Path:
+    return Path(shutil.copytree(run, tmp_path / "run"))
+
+
+def _edited_checkpoint(original: bytes, key: str, value: Any) -> bytes:
+    payload = pickle.loads(original)
+    payload[key] = value(payload[key]) if callable(value) else value
+    return pickle.dumps(payload)
+
+
+@pytest.mark.parametrize(("key", "value"), [
+    ("best_evaluation", None),
+    ("evaluations", lambda e: [1.0] * len(e)),
+    ("history", [1, 2]),
+    ("population", lambda p: np.where(np.arange(p.size).reshape(p.shape) == 0, np.nan, p)),
+    ("population", lambda p: p * 5.0),
+    ("random_state", None),
+    ("mutation_step", float("nan")),
+    ("best_genome", [0.5]),
+    ("generation", -5),
+    ("stall", -100),
+    ("n_genes", "74"),
+    ("numpy_bit_generator", "seed"),
+], ids=["best-evaluation", "evaluations", "history", "nan-gene", "gene-over-1", "random-state",
+        "nan-step", "short-best-genome", "negative-generation", "negative-stall",
+        "n-genes-string", "bit-generator"])
+def test_resume_with_wrong_checkpoint_values_prints_only_the_error(  # noqa: ANN001
+        small_run, tmp_path, capsys, key: str, value: Any) -> None:
+    out = _copy_of(small_run, tmp_path)
+    ckpt = out / "checkpoint.pkl"
+    ckpt.write_bytes(_edited_checkpoint(ckpt.read_bytes(), key, value))
+    capsys.readouterr()
+    _one_line(capsys, train_cli.main(["--resume", str(out)]), "checkpoint")
+
+
+def test_a_checkpoint_cannot_run_code(small_run, tmp_path, capsys) -> None:  # noqa: ANN001
+    out = _copy_of(small_run, tmp_path)
+    marker = tmp_path / "ran"
+    ckpt = out / "checkpoint.pkl"
+    ckpt.write_bytes(_edited_checkpoint(ckpt.read_bytes(), "stall", _RunsCode(marker)))
+    pickle.loads(pickle.dumps(_RunsCode(tmp_path / "control")))  # the payload does run
+    assert (tmp_path / "control").exists()
+    capsys.readouterr()
+    _one_line(capsys, train_cli.main(["--resume", str(out)]), "posix.system is not allowed")
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(("edit", "fragment"), [
+    (lambda d: d["settings"].update(physics="bogus"), "physics"),
+    (lambda d: d["settings"].update(physics=None), "physics"),
+    (lambda d: d["settings"].update(init="bogus"), "init"),
+    (lambda d: d["settings"].update(scenarios=[], scenario_sha256=[]), "no scenarios"),
+    (lambda d: d["settings"].update(scenario_sha256=5), "scenario_sha256"),
+    (lambda d: d["settings"].update(scenario_sha256=["x", "y"]), "scenario_sha256"),
+    (lambda d: d["settings"]["penalties"].update(collision="abc"), "collision"),
+    (lambda d: d["settings"]["penalties"].update(tolerance=-5), "tolerance"),
+    (lambda d: d["ga"].update(chunk_size=2.5), "chunk_size"),
+    (lambda d: d.update(settings=[]), "corrupt run settings"),
+], ids=["physics", "physics-null", "init", "no-scenarios", "hash-not-a-list", "hash-count",
+        "penalty-string", "penalty-negative", "chunk-size-float", "settings-list"])
+def test_resume_with_edited_run_settings_prints_only_the_error(  # noqa: ANN001
+        small_run, tmp_path, capsys, edit: Any, fragment: str) -> None:
+    out = _copy_of(small_run, tmp_path)
+    doc = json.loads((out / "run.json").read_text())
+    edit(doc)
+    (out / "run.json").write_text(json.dumps(doc))
+    capsys.readouterr()
+    _one_line(capsys, train_cli.main(["--resume", str(out), "--generations", "3"]), fragment)
+
+
 def test_resume_before_the_first_checkpoint_starts_the_run_it_was(write_scenario, flat_doc,  # noqa: ANN001
                                                                   tmp_path) -> None:
     """A run killed before its first checkpoint restarts from its own first generation (the
@@ -264,3 +476,32 @@ def test_resume_before_the_first_checkpoint_starts_the_run_it_was(write_scenario
     assert train_cli.main(["--resume", str(cut)]) == 0
     genome = [json.loads((d / "controller.json").read_text())["genome"] for d in (whole, cut)]
     assert genome[0] == genome[1]
+
+
+# --- scripts -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("script", "args", "fragment"), [
+    ("design_map.py", ["--scenarios", "nope"], "not found"),
+    ("design_map.py", ["--seeds", "a", "b"], "--seeds"),
+    ("design_map.py", ["--hurst", "2"], "--hurst"),
+    ("design_map.py", ["--relief", "-1"], "--relief"),
+    ("design_map.py", ["--optimal-share", "3"], "--optimal-share"),
+    ("clearance_profile.py", ["--clearance", "-1"], "--clearance"),
+], ids=["missing-scenario", "seed-text", "hurst", "relief", "share", "clearance"])
+def test_scripts_refuse_bad_input_in_one_line(tmp_path, script: str, args: list[str],  # noqa: ANN001
+                                              fragment: str) -> None:
+    repo = Path(__file__).resolve().parents[1]
+    run = subprocess.run([sys.executable, str(repo / "scripts" / script), *args], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    err = run.stderr.strip().splitlines()
+    assert run.returncode == 2 and len(err) == 1 and fragment in err[0], run.stderr
+
+
+def test_design_map_refuses_a_scenario_the_paper_has_no_ratio_for(write_scenario, flat_doc,  # noqa: ANN001
+                                                                  tmp_path) -> None:
+    repo = Path(__file__).resolve().parents[1]
+    run = subprocess.run([sys.executable, str(repo / "scripts" / "design_map.py"), "--scenarios",
+                          str(write_scenario(flat_doc))], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 2 and "not one of the paper's scenarios" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1

@@ -46,6 +46,23 @@ def test_report_says_how_failed_episodes_ended(write_scenario, flat_doc, tmp_pat
     assert text.count("no (timeout, slow)") == 2
 
 
+def test_report_keeps_scenarios_of_the_same_name_apart(write_scenario, flat_doc,  # noqa: ANN001
+                                                       tmp_path) -> None:
+    flat_doc["limits"]["max_time_s"] = 2
+    flat_doc["name"] = "Jezero ☄ 1"  # any folder name will do
+    first = write_scenario(flat_doc)
+    flat_doc["team"]["target"] = [[15, 15], [15, 13], [13, 13], [13, 15]]
+    out = tmp_path / "report"
+    summary = write_report("apf", out, [first, write_scenario(flat_doc)])
+    metrics = json.loads((out / "metrics.json").read_text())
+    for folder in ("01-Jezero ☄ 1", "02-Jezero ☄ 1"):
+        assert (out / folder / "apf" / "history.npz").is_file()
+        assert f"{folder}/apf" in metrics
+    assert metrics["01-Jezero ☄ 1/apf"] != metrics["02-Jezero ☄ 1/apf"]
+    text = summary.read_text()
+    assert "| 01-Jezero ☄ 1 | apf |" in text and "| 02-Jezero ☄ 1 | apf |" in text
+
+
 def _metrics(name: str, ratio: float, **kw) -> dict:  # noqa: ANN003
     m = {"scenario": name, "success": True, "collided": False, "max_abs_roll_deg": 2.0,
          "max_abs_pitch_deg": 2.0, "path_ratio": ratio}

@@ -106,6 +106,12 @@ BAD_CASES = {
     "count mismatch": (("team", "target"), [[21, 21], [21, 19], [19, 19]],
                        "initial has 4 robots but target has 3"),
     "not pairs": (("team", "initial"), [[4, 6, 0], [6, 6, 0]], "list of [x, y] pairs"),
+    "huge coordinates": (("team", "initial"), [[1e308, 6], [6, 6], [6, 4], [4, 4]],
+                         "within +-1e+09 m"),
+    "huge integer coordinate": (("team", "target"), [[10**400, 6], [6, 6], [6, 4], [4, 4]],
+                                "within +-1e+09 m"),
+    "shorter than a control step": (("limits", "max_time_s"), 0.05,
+                                    "shorter than one control step"),
 }
 
 

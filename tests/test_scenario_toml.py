@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
 from testbed.scenario_toml import to_toml
@@ -23,6 +24,14 @@ def test_every_kind_of_value_reads_back() -> None:
     }
     assert tomllib.loads(to_toml(doc)) == doc
     assert math.isnan(tomllib.loads(to_toml({"x": math.nan}))["x"])
+
+
+def test_numpy_values_are_written_as_the_numbers_they_hold() -> None:
+    doc = {"f": np.float64(0.1), "i": np.int64(-7), "b": np.bool_(True), "f32": np.float32(0.5),
+           "points": np.array([[9.0, 11.0], [11.0, 9.5]]), "nan": np.float64("nan")}
+    back = tomllib.loads(to_toml(doc))
+    assert back["f"] == 0.1 and back["i"] == -7 and back["b"] is True and back["f32"] == 0.5
+    assert back["points"] == [[9.0, 11.0], [11.0, 9.5]] and math.isnan(back["nan"])
 
 
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.stem)

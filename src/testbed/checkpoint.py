@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import pickle
@@ -13,6 +14,7 @@ from typing import Any
 from testbed.errors import TestbedError
 
 __all__ = [
+    "NUMPY_PICKLE_GLOBALS",
     "CheckpointError",
     "atomic_pickle",
     "atomic_write_bytes",
@@ -117,19 +119,46 @@ def atomic_pickle(path: str | os.PathLike[str], obj: Any) -> None:
     atomic_write_bytes(path, pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
 
 
-def load_pickle(path: str | os.PathLike[str]) -> Any:
+# numpy's globals in a pickle of arrays, dtypes and scalars (numpy 1.x and 2.x module names)
+NUMPY_PICKLE_GLOBALS = frozenset({
+    ("numpy", "dtype"), ("numpy", "ndarray"),
+    *((f"numpy.{core}.{module}", name) for core in ("core", "_core") for module, name in (
+        ("numeric", "_frombuffer"), ("multiarray", "_reconstruct"), ("multiarray", "scalar"))),
+})
+
+
+class _RestrictedUnpickler(pickle.Unpickler):
+    """An unpickler that resolves only the globals it is given (no arbitrary code)."""
+
+    def __init__(self, file: io.BytesIO, allowed: frozenset[tuple[str, str]]) -> None:
+        super().__init__(file)
+        self.allowed = allowed
+
+    def find_class(self, module: str, name: str) -> Any:  # noqa: D102
+        if (module, name) not in self.allowed:
+            raise pickle.UnpicklingError(f"{module}.{name} is not allowed in this file")
+        return super().find_class(module, name)
+
+
+def load_pickle(path: str | os.PathLike[str],
+                allowed: frozenset[tuple[str, str]] | None = None) -> Any:
     """Load a pickle written by :func:`atomic_pickle`.
 
-    Only load files you (or your own runs) wrote: unpickling executes code.
+    Unpickling can execute code. With ``allowed``, only those (module, name) globals are
+    resolved, so a crafted file cannot run any; without it, only load files you (or your own
+    runs) wrote.
 
     Args:
         path: The pickle file.
+        allowed: The globals the file may name (e.g. ``NUMPY_PICKLE_GLOBALS`` and the
+            caller's own classes); ``None`` allows any.
 
     Returns:
         The unpickled object.
 
     Raises:
-        CheckpointError: The file is missing, unreadable or not a valid pickle.
+        CheckpointError: The file is missing, unreadable, not a valid pickle, or names a
+            global outside ``allowed``.
     """
     target = Path(path)
     try:
@@ -139,6 +168,8 @@ def load_pickle(path: str | os.PathLike[str]) -> Any:
     except OSError as exc:
         raise CheckpointError(f"cannot read checkpoint {target}: {_one_line(exc)}") from None
     try:
-        return pickle.loads(data)
+        if allowed is None:
+            return pickle.loads(data)
+        return _RestrictedUnpickler(io.BytesIO(data), allowed).load()
     except Exception as exc:  # any unpickling failure means a corrupt or foreign file
         raise CheckpointError(f"corrupt checkpoint {target}: {_one_line(exc)}") from None

@@ -49,6 +49,17 @@ def positive_float(text: str) -> float:
     return value
 
 
+def path_arg(text: str) -> Path:
+    """An argparse type: a non-empty file or directory path ("" would mean the current
+    directory, which no one means to write into by accident)."""
+    if not text.strip() or "\0" in text:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a path")
+    return Path(text)
+
+
+path_arg.__name__ = "path"
+
+
 def finite_float(text: str) -> float:
     """An argparse type: a finite number."""
     try:

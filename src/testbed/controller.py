@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -29,6 +30,11 @@ def cap_speed(cmd: np.ndarray, max_speed: float | np.ndarray) -> np.ndarray:
     speed = np.hypot(cmd[..., 0], cmd[..., 1])
     scale = np.minimum(1.0, max_speed / np.maximum(speed, 1e-12))
     return cmd * scale[..., None]
+
+
+APF_PARAMETERS = ("k_att", "v_att_max", "k_rep", "influence_m", "margin_m", "swirl",
+                  "goal_radius_m", "v_max")
+APF_MIN_GAP_M = 0.05  # the repulsion's distance s is floored here, so s0 must be larger
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,21 @@ class APFController:
     v_max: float = 4.0
     name: str = "apf"
 
+    def __post_init__(self) -> None:
+        for k in APF_PARAMETERS:
+            v = getattr(self, k)
+            try:
+                number = isinstance(v, int | float) and not isinstance(v, bool) and v == float(v)
+            except OverflowError:  # an integer too large for a float
+                number = False
+            if not number or not math.isfinite(v) or v < 0:
+                raise ValueError(f"APF parameter {k!r} must be a finite number >= 0, got {v!r}")
+        if self.goal_radius_m <= 0:
+            raise ValueError(f"APF 'goal_radius_m' must be > 0, got {self.goal_radius_m}")
+        if self.influence_m <= self.margin_m + APF_MIN_GAP_M:
+            raise ValueError(f"APF 'influence_m' ({self.influence_m:g}) must exceed 'margin_m' "
+                             f"({self.margin_m:g}) by more than {APF_MIN_GAP_M:g} m")
+
     def __call__(self, obs: Observation) -> np.ndarray:
         """Commands for every robot, each from its own row of obs."""
         att = cap_speed(self.k_att * (obs.target - obs.position), self.v_att_max)
@@ -73,7 +94,7 @@ class APFController:
         safe_d = np.where(near, np.maximum(d, 1e-3), 1.0)
         away = np.where(near[..., None], (obs.position - np.nan_to_num(obs.obstacle)), 0.0)
         away /= safe_d[..., None]
-        s = np.maximum(safe_d - self.margin_m, 0.05)
+        s = np.maximum(safe_d - self.margin_m, APF_MIN_GAP_M)
         s0 = self.influence_m - self.margin_m
         mag = np.where(near, self.k_rep * (1.0 / s - 1.0 / s0) / s**2, 0.0)
         tangent = np.stack([away[..., 1], -away[..., 0]], axis=-1)  # clockwise about the robot

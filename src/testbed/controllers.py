@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
-from testbed.controller import APFController, Controller
+from testbed.controller import APF_PARAMETERS, APFController, Controller
 from testbed.errors import ControllerFileError, read_text_file
 
 BUILTIN = ("apf",)
@@ -35,22 +34,14 @@ def controller_from_dict(data: Any, where: str) -> Controller:
         params = data.get("params", {})
         if not isinstance(params, dict):
             raise ControllerFileError(f"{where}: 'params' must be an object")
-        valid = set(APFController.__dataclass_fields__) - {"name"}
-        unknown = sorted(set(params) - valid)
+        unknown = sorted(set(params) - set(APF_PARAMETERS))
         if unknown:
             raise ControllerFileError(f"{where}: unknown APF parameter {unknown[0]!r} "
-                                      f"(valid: {', '.join(sorted(valid))})")
+                                      f"(valid: {', '.join(sorted(APF_PARAMETERS))})")
         try:
-            values = {k: float(v) for k, v in params.items()}
-        except (TypeError, ValueError, OverflowError):
-            raise ControllerFileError(f"{where}: APF parameters must be numbers") from None
-        for k, v in values.items():
-            if not math.isfinite(v) or v < 0.0:
-                raise ControllerFileError(f"{where}: APF parameter {k!r} must be finite and "
-                                          f"non-negative, got {v}")
-        if values.get("influence_m", 1.0) <= values.get("margin_m", 0.0):
-            raise ControllerFileError(f"{where}: APF 'influence_m' must exceed 'margin_m'")
-        return APFController(**values)
+            return APFController(**params)
+        except ValueError as exc:
+            raise ControllerFileError(f"{where}: {exc}") from None
     if kind == "gfs":
         from testbed.gfs import gfs_from_dict
 

@@ -37,7 +37,7 @@ def read_text_file(path: Path, error: type[TestbedError], what: str, hint: str =
         hint: Appended to the not-found message.
     """
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # a byte-order mark is dropped
     except FileNotFoundError:
         raise error(f"{path}: {what} not found{hint}") from None
     except (OSError, UnicodeDecodeError) as exc:

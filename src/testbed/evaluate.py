@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import ArgParser, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
 from testbed.metrics import end_label, episode_metrics
 from testbed.physics import BACKENDS
-from testbed.scenario import load_scenario
+from testbed.scenario import load_scenario, output_names
 from testbed.world import build_world
 
 DEFAULT_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
@@ -24,6 +24,13 @@ DEFAULT_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
 def scenarios_dir() -> Path:
     """The repository's scenarios/ folder."""
     return Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def scenario_argument(item: str) -> Path:
+    """A scenario given on a command line: a file path, or the name of a file in scenarios/
+    (``train-1``)."""
+    p = Path(item)
+    return scenarios_dir() / f"{item}.toml" if not p.suffix else p
 
 
 def default_scenarios() -> list[Path]:
@@ -57,9 +64,7 @@ def evaluate(scenario_paths: list[Path], controller_arg: str | None, physics: st
     results = []
     for world in worlds:  # episodes of different worlds may differ in team size or timing
         results.extend(run_episodes([world], controller, physics, exact_energy=True))
-    names = [w.scenario.name for w in worlds]
-    if len(set(names)) != len(names):
-        names = [f"{i + 1:02d}-{n}" for i, n in enumerate(names)]
+    names = output_names([w.scenario.name for w in worlds])
     all_metrics = []
     for name, world, result in zip(names, worlds, results, strict=True):
         where = out if len(worlds) == 1 else out / name
@@ -89,13 +94,13 @@ def format_row(m: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     parser = ArgParser(prog="python -m testbed.evaluate", description=__doc__)
-    parser.add_argument("--scenario", type=Path, action="append",
+    parser.add_argument("--scenario", type=path_arg, action="append",
                         help="scenario TOML file (repeatable; default: the paper's five)")
     parser.add_argument("--controller", default=None,
                         help="controller JSON file or 'apf' (default: the trained controller "
                              "in models/)")
     parser.add_argument("--physics", choices=BACKENDS, default="mujoco")
-    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--out", type=path_arg, required=True, help="output directory")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     args = parser.parse_args(argv)
 

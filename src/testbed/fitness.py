@@ -21,6 +21,7 @@ A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,12 @@ class Penalties:
     tilt_per_deg: float = 50.0  # per degree over the limit [m/deg]
     physics: float = 5000.0
     energy_per_kj: float = 0.0  # per kJ of positive actuator work [m/kJ]
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if not number or not math.isfinite(value) or value < 0:
+                raise ValueError(f"penalty {name!r} must be a finite number >= 0, got {value!r}")
 
 
 def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str, float]:

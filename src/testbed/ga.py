@@ -16,7 +16,13 @@ from typing import Any
 import numpy as np
 from deap import tools
 
-from testbed.checkpoint import CheckpointError, atomic_pickle, atomic_write_text, load_pickle
+from testbed.checkpoint import (
+    NUMPY_PICKLE_GLOBALS,
+    CheckpointError,
+    atomic_pickle,
+    atomic_write_text,
+    load_pickle,
+)
 from testbed.executors import Executor, SerialExecutor
 
 __all__ = [
@@ -40,6 +46,9 @@ IMPROVEMENT_RTOL = 1e-12
 """A new best must satisfy ``new < best - IMPROVEMENT_RTOL * abs(best)`` to count as improvement."""
 
 _CHECKPOINT_FORMAT = "testbed.ga.checkpoint"
+# the globals a checkpoint may name (anything else is refused before it can run)
+_CHECKPOINT_GLOBALS = NUMPY_PICKLE_GLOBALS | {
+    ("testbed.ga", name) for name in ("GAConfig", "Evaluation", "GenerationRecord")}
 _CHECKPOINT_VERSION = 1
 # Config fields that only decide when to stop, or how a generation is split into batches
 # (results do not depend on it); they may change on resume (e.g. to extend a run).
@@ -112,7 +121,8 @@ class GAConfig:
             if not ok:
                 raise ValueError(f"GAConfig: {message}")
 
-        for name in ("population", "generations", "stall_generations", "tournament_size", "seed"):
+        for name in ("population", "generations", "stall_generations", "tournament_size", "seed",
+                     "chunk_size"):
             value = getattr(self, name)
             need(
                 isinstance(value, int | np.integer) and not isinstance(value, bool),
@@ -470,8 +480,29 @@ def _checkpoint_payload(state: _State, config: GAConfig, n_genes: int) -> dict[s
     }
 
 
+def _check_state(state: _State, config: GAConfig, n_genes: int) -> None:
+    """Refuse a checkpoint whose values could not have been written by a run (ValueError)."""
+    def genomes_ok(g: np.ndarray) -> bool:
+        return bool(np.isfinite(g).all() and (g >= 0.0).all() and (g <= 1.0).all())
+
+    if not genomes_ok(state.genomes):
+        raise ValueError("population genes must be finite and in [0, 1]")
+    if state.best_genome.shape != (n_genes,) or not genomes_ok(state.best_genome):
+        raise ValueError(f"best genome must have {n_genes} genes in [0, 1]")
+    if not all(isinstance(e, Evaluation) for e in (*state.evaluations, state.best_evaluation)):
+        raise ValueError("evaluations must be Evaluation records")
+    if not all(isinstance(r, GenerationRecord) for r in state.history):
+        raise ValueError("history must hold GenerationRecord entries")
+    if min(state.generation, state.stall, state.total_evaluations) < 0:
+        raise ValueError("generation, stall and total evaluations must be >= 0")
+    if not config.min_step <= state.step <= config.max_step:
+        raise ValueError(f"mutation step {state.step} is outside [{config.min_step}, "
+                         f"{config.max_step}]")
+    random.Random().setstate(state.random_state)  # raises for a malformed state
+
+
 def _load_checkpoint(path: Path, config: GAConfig, n_genes: int) -> _State:
-    payload = load_pickle(path)
+    payload = load_pickle(path, _CHECKPOINT_GLOBALS)
     if not isinstance(payload, dict) or payload.get("format") != _CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} is not a GA checkpoint")
     if payload.get("version") != _CHECKPOINT_VERSION:
@@ -483,7 +514,7 @@ def _load_checkpoint(path: Path, config: GAConfig, n_genes: int) -> _State:
         stored: GAConfig = payload["config"]
         if payload["n_genes"] != n_genes:
             raise CheckpointError(
-                f"checkpoint {path} is for {payload['n_genes']} genes, not {n_genes}"
+                f"checkpoint {path} is for {payload['n_genes']!r} genes, not {n_genes}"
             )
         differences = [
             f"{f.name} ({getattr(stored, f.name)!r} != {getattr(config, f.name)!r})"
@@ -495,13 +526,16 @@ def _load_checkpoint(path: Path, config: GAConfig, n_genes: int) -> _State:
             raise CheckpointError(
                 f"checkpoint {path} was written with a different config: " + ", ".join(differences)
             )
-        bit_generator = getattr(np.random, payload["numpy_bit_generator"])()
+        kind = getattr(np.random, str(payload["numpy_bit_generator"]), None)
+        if not (isinstance(kind, type) and issubclass(kind, np.random.BitGenerator)):
+            raise ValueError(f"unknown bit generator {payload['numpy_bit_generator']!r}")
+        bit_generator = kind()
         bit_generator.state = payload["numpy_state"]
         genomes = np.array(payload["population"], dtype=float)
         evaluations = list(payload["evaluations"])
         if genomes.shape != (config.population, n_genes) or len(evaluations) != len(genomes):
             raise CheckpointError(f"checkpoint {path} holds a population of the wrong shape")
-        return _State(
+        state = _State(
             generation=int(payload["generation"]),
             genomes=genomes,
             evaluations=evaluations,
@@ -514,6 +548,8 @@ def _load_checkpoint(path: Path, config: GAConfig, n_genes: int) -> _State:
             history=list(payload["history"]),
             total_evaluations=int(payload["total_evaluations"]),
         )
+        _check_state(state, config, n_genes)
+        return state
     except CheckpointError:
         raise
     except (KeyError, TypeError, ValueError, AttributeError) as exc:

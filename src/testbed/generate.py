@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import ArgParser, finite_float, int_at_least, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, finite_float, int_at_least, path_arg, prepare_out_dir, run_cli
 from testbed.errors import TestbedError
 from testbed.reachability import ScenarioCheck, check_scenario_map
 from testbed.scenario import LimitsSpec, ObjectSpec, TraversabilitySpec, parse_scenario
@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
                               "e.g. for `python -m testbed.train --scenarios DIR/*.toml`.")
     p.add_argument("--seed", type=int_at_least(0), default=2000, help="seed of the first map")
     p.add_argument("--count", type=int_at_least(1), default=1, help="number of scenarios")
-    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--out", type=path_arg, required=True, help="output directory")
     add_generator_options(p)
     args = p.parse_args(argv)
     spec = generator_spec(p, args)

@@ -135,6 +135,10 @@ def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, A
     }
 
 
+UNIVERSE_MAX_M = 1e5  # largest distance universe in a controller file [m]
+UNIVERSE_MAX_MPS = 1e3  # largest speed universe [m/s]
+
+
 def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
     """Rebuild a GFS controller from its file; the genome is authoritative.
 
@@ -158,10 +162,15 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
         bad = sorted(set(raw) - valid) if isinstance(raw, dict) else ["(not an object)"]
         raise ControllerFileError(f"{where}: unknown universe {bad[0]!r} "
                                   f"(valid: {', '.join(sorted(valid))})")
+    for k, v in raw.items():
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ControllerFileError(f"{where}: universe {k!r} must be a number, got {v!r}")
     try:
         universes = Universes(**{k: float(v) for k, v in raw.items()})
-    except (TypeError, ValueError, OverflowError):
-        raise ControllerFileError(f"{where}: universes must be numbers") from None
-    if not all(math.isfinite(v) and v > 0 for v in universes.__dict__.values()):
-        raise ControllerFileError(f"{where}: universes must be finite and positive")
+    except OverflowError:
+        raise ControllerFileError(f"{where}: universes must be finite numbers") from None
+    for k, v in universes.__dict__.items():
+        top = UNIVERSE_MAX_MPS if k.endswith("_mps") else UNIVERSE_MAX_M
+        if not (math.isfinite(v) and 0 < v <= top):
+            raise ControllerFileError(f"{where}: universe {k!r} must be in (0, {top:g}], got {v}")
     return GFSController(g, universes)

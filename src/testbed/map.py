@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.cli import ArgParser, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
 from testbed.scenario import load_scenario
 from testbed.world import build_world
 
@@ -42,8 +42,8 @@ def write_maps(scenario_path: Path, out: Path) -> list[Path]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     parser = ArgParser(prog="python -m testbed.map", description=__doc__)
-    parser.add_argument("scenario", type=Path, help="scenario TOML file")
-    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("scenario", type=path_arg, help="scenario TOML file")
+    parser.add_argument("--out", type=path_arg, required=True, help="output directory")
     args = parser.parse_args(argv)
 
     def body() -> int:

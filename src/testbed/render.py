@@ -5,9 +5,8 @@ from __future__ import annotations
 import ctypes.util
 import os
 import sys
-from pathlib import Path
 
-from testbed.cli import ArgParser, int_at_least, positive_float, prepare_out_file, run_cli
+from testbed.cli import ArgParser, int_at_least, path_arg, positive_float, prepare_out_file, run_cli
 from testbed.errors import TestbedError
 
 _GL_LIBS = {  # MUJOCO_GL value -> (shared library to look for, Debian packages)
@@ -47,10 +46,10 @@ def configure_gl() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = ArgParser(prog="python -m testbed.render", description=__doc__)
-    p.add_argument("--scenario", type=Path, required=True, help="scenario TOML file")
+    p.add_argument("--scenario", type=path_arg, required=True, help="scenario TOML file")
     p.add_argument("--controller", default=None,
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
-    p.add_argument("--history", type=Path, default=None,
+    p.add_argument("--history", type=path_arg, default=None,
                    help="replay this history.npz from `evaluate` instead of simulating")
     p.add_argument("--physics", choices=("mujoco", "kinematic"), default="mujoco")
     p.add_argument("--camera", choices=("chase", "top"), default="chase")
@@ -61,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="render at most this much simulated time")
     p.add_argument("--width", type=int_at_least(16), default=960)
     p.add_argument("--height", type=int_at_least(16), default=544)
-    p.add_argument("--out", type=Path, required=True, help="output .mp4")
+    p.add_argument("--out", type=path_arg, required=True, help="output .mp4")
     args = p.parse_args(argv)
 
     def body() -> int:

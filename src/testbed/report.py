@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.cli import ArgParser, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
 from testbed.controller import APFController
 from testbed.controllers import load_controller
 from testbed.episode import run_episode
@@ -20,7 +20,7 @@ from testbed.figures import episode_figures, terrain_figure
 from testbed.metrics import TIMEOUT_KINDS, end_label, end_note, episode_metrics
 from testbed.paper import PAPER, paper_ratio
 from testbed.reachability import check_scenario_map, grid_fine_enough, world_clearance_ratios
-from testbed.scenario import load_scenario
+from testbed.scenario import load_scenario, output_names
 from testbed.train import package_versions
 from testbed.world import World, build_world
 
@@ -38,10 +38,10 @@ def meets_paper(m: dict[str, Any], max_tilt_deg: float) -> bool | None:
                 and m["path_ratio"] <= paper_ratio(m["scenario"]))
 
 
-def _row(label: str, m: dict[str, Any], meets: bool | None) -> str:
+def _row(scenario: str, label: str, m: dict[str, Any], meets: bool | None) -> str:
     energy = "-" if m["energy_j"] is None else f"{m['energy_j'] / 1000:.1f}"
     verdict = "-" if meets is None else ("yes" if meets else "no")
-    return (f"| {m['scenario']} | {label} | {'yes' if m['success'] else 'no'} ({end_label(m)}) | "
+    return (f"| {scenario} | {label} | {'yes' if m['success'] else 'no'} ({end_label(m)}) | "
             f"{'yes' if m['collided'] else 'no'} | {m['path_length_total_m']:.2f} | "
             f"{m['path_ratio']:.3f} | {m['min_obstacle_distance_m']:.2f} | "
             f"{m['max_abs_roll_deg']:.2f} | {m['max_abs_pitch_deg']:.2f} | {energy} | "
@@ -99,37 +99,38 @@ def write_report(controller_arg: str | None, out: Path,
     """
     controller, source = load_controller(controller_arg)
     paths = scenario_paths or default_scenarios()
+    worlds = [build_world(load_scenario(p)) for p in paths]  # every input before any episode
     prepare_out_dir(out)
     rows, all_metrics, seen_terrain, notes = [], {}, {}, []
-    for path in paths:
-        world = build_world(load_scenario(path))
+    folders = output_names([w.scenario.name for w in worlds])
+    for path, world, folder in zip(paths, worlds, folders, strict=True):
         name = world.scenario.name
         key = repr(world.scenario.terrain)
         if key not in seen_terrain:
-            seen_terrain[key] = terrain_figure(world, out / f"terrain_{name}.png")
+            seen_terrain[key] = terrain_figure(world, out / f"terrain_{folder}.png")
         for label, ctrl in (("trained", controller), ("apf", APFController())):
             result = run_episode(world, ctrl, "mujoco", exact_energy=True)
             m = episode_metrics(result, world)
             m["meets_paper"] = meets_paper(m, world.scenario.traversability.max_slope_deg)
-            where = out / name / label
+            where = out / folder / label
             episode_figures(result, world, where)
             np.savez_compressed(where / "history.npz", **result.to_npz_dict())
             if videos and label == "trained":
                 _render(path, where / "history.npz", where / "video.mp4")
-            all_metrics[f"{name}/{label}"] = m
+            all_metrics[f"{folder}/{label}"] = m
             shown = label if label == "apf" else "trained GFS"
             if not m["success"]:
-                notes.append(f"* {name}, {shown}: {end_note(m)}")
-            rows.append(_row(shown, m, m["meets_paper"]))
+                notes.append(f"* {folder}, {shown}: {end_note(m)}")
+            rows.append(_row(folder, shown, m, m["meets_paper"]))
         optimum = check_scenario_map(world).shortest_ratio
-        all_metrics[f"{name}/shortest_ratio"] = optimum
+        all_metrics[f"{folder}/shortest_ratio"] = optimum
         straight = m["straight_line_total_m"]
-        rows.append(_reference_row(name, "shortest collision-free paths", optimum, straight,
+        rows.append(_reference_row(folder, "shortest collision-free paths", optimum, straight,
                                    ">= 1"))
         team = team_ratio(world)
-        all_metrics[f"{name}/team_ratio"] = team
+        all_metrics[f"{folder}/team_ratio"] = team
         thr = world.scenario.limits.collision_threshold_m
-        rows.append(_reference_row(name, f"rigid team, {thr:g} m clearance (estimate)", team,
+        rows.append(_reference_row(folder, f"rigid team, {thr:g} m clearance (estimate)", team,
                                    straight, f"> {thr:g}"))
         if name in PAPER:
             rows.append(_paper_row(name))
@@ -188,11 +189,11 @@ def main(argv: list[str] | None = None) -> int:
     p = ArgParser(prog="python -m testbed.report", description=__doc__)
     p.add_argument("--controller", default=None,
                    help="controller JSON file or 'apf' (default: the trained one in models/)")
-    p.add_argument("--scenario", type=Path, action="append",
+    p.add_argument("--scenario", type=path_arg, action="append",
                    help="scenario files (default: the paper's five)")
     p.add_argument("--videos", action="store_true",
                    help="also film the trained controller's episodes (chase camera, mp4)")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=path_arg, required=True)
     args = p.parse_args(argv)
 
     def body() -> int:

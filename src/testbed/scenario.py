@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,7 +115,8 @@ class LimitsSpec:
     Attributes:
         target_tolerance_m: A robot has arrived within this distance of its target, in [m].
         collision_threshold_m: A robot at or under this distance from an obstacle collides, in [m].
-        max_time_s: Episode time limit in [s].
+        max_time_s: Episode time limit in [s], at least one control step; an episode ends at
+            the first control step at or after it.
     """
 
     target_tolerance_m: float = 0.2
@@ -272,6 +274,43 @@ def _string(table: dict[str, Any], key: str, where: str, default: str | None = N
     return value
 
 
+def _file_path(table: dict[str, Any], key: str, where: str, base_dir: Path) -> Path:
+    """A file path, relative to the scenario's directory, made absolute."""
+    text = _string(table, key, where)
+    if not text or "\0" in text:
+        raise ScenarioError(f"{where}.{key} must be a file path, got {text!r}")
+    try:
+        return (base_dir / text).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop raises RuntimeError
+        raise ScenarioError(f"{where}.{key}: cannot resolve {text!r} ({exc})") from None
+
+
+COORDINATE_MAX_M = 1e9  # team positions: far beyond any map (25M cells), and safe to square
+NAME_MAX = 100  # characters; a scenario's name also names its output folder
+
+
+def _name(data: dict[str, Any]) -> str:
+    """The scenario's name, which also names its output folder, so it must be a folder name."""
+    name = _string(data, "name", "scenario")
+    if not name.strip():
+        raise ScenarioError("scenario: name must not be empty")
+    if (len(name) > NAME_MAX or name in (".", "..") or any(c in "/\\|" for c in name)
+            or any(unicodedata.category(c).startswith("C") for c in name)):
+        # "|" would also break the report's tables
+        raise ScenarioError(f"scenario: name {name[:40]!r} must be usable as a folder name: at "
+                            f"most {NAME_MAX} characters, not '.' or '..', and no '/', '\\', "
+                            "'|' or control characters")
+    return name
+
+
+def output_names(names: list[str]) -> list[str]:
+    """Folder names for several scenarios' outputs: their names, each prefixed with its
+    position ("01-", "02-", ...) if two names are the same."""
+    if len(set(names)) == len(names):
+        return list(names)
+    return [f"{i + 1:02d}-{n}" for i, n in enumerate(names)]
+
+
 def _vector(table: dict[str, Any], key: str, where: str, length: int,
             default: tuple[float, ...] | None = None, positive: bool = False) -> tuple[float, ...]:
     if key not in table:
@@ -303,9 +342,12 @@ def _points(table: dict[str, Any], key: str, where: str) -> np.ndarray:
     )
     if not ok:
         raise ScenarioError(f"{where}.{key} must be a non-empty list of [x, y] pairs of numbers")
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise ScenarioError(f"{where}.{key} must be finite")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except OverflowError:  # an integer too large for a float
+        arr = np.array([np.inf])
+    if not np.all(np.isfinite(arr)) or np.abs(arr).max() > COORDINATE_MAX_M:
+        raise ScenarioError(f"{where}.{key} must be finite and within +-{COORDINATE_MAX_M:g} m")
     return arr
 
 
@@ -389,7 +431,7 @@ def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
         return TerrainSpec(
             source=source,
             resolution_m=_number(table, "resolution_m", where, positive=True),
-            path=(base_dir / _string(table, "path", where)).resolve(),
+            path=_file_path(table, "path", where, base_dir),
         )
     _check_keys(table, where, {"source", "path"}, {"window", "band"})
     window = None
@@ -405,7 +447,7 @@ def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
         window = (w[0], w[1], w[2], w[3])
     return TerrainSpec(
         source=source,
-        path=(base_dir / _string(table, "path", where)).resolve(),
+        path=_file_path(table, "path", where, base_dir),
         window=window,
         band=_integer(table, "band", where, default=1, minimum=1),
     )
@@ -431,9 +473,7 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
     sections = {"terrain", "traversability", "team", "limits"}
     _check_keys(data, "scenario", {"name"},
                 {*sections, "description", "object", "robot", "simulation"})
-    name = _string(data, "name", "scenario")
-    if not name.strip():
-        raise ScenarioError("scenario: name must not be empty")
+    name = _name(data)
 
     terrain = _parse_terrain(_table(data, "terrain", "scenario"), base_dir)
 
@@ -515,6 +555,9 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
         raise ScenarioError(f"[limits]: max_time_s ({limits.max_time_s:g}) is more than "
                             f"{MAX_CONTROL_STEPS:,} control steps of {sim.control_dt_s:g} s "
                             "(an episode's history is kept in memory)")
+    if limits.max_time_s < sim.control_dt_s:
+        raise ScenarioError(f"[limits]: max_time_s ({limits.max_time_s:g}) is shorter than one "
+                            f"control step ([simulation] control_dt_s = {sim.control_dt_s:g})")
 
     description = _string(data, "description", "scenario", default="")
     return Scenario(name=name, terrain=terrain, traversability=traversability,

@@ -7,13 +7,16 @@ from typing import Any
 
 
 def _value(v: Any) -> str:
-    """A TOML value: booleans, numbers (inf and nan included), strings, lists of them."""
+    """A TOML value: booleans, numbers (inf and nan included), strings, lists of them; NumPy
+    scalars and arrays as the Python values they hold."""
+    if hasattr(v, "tolist"):  # NumPy scalars and arrays
+        v = v.tolist()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        return repr(v)  # TOML spells inf, -inf and nan as Python does
+        return repr(float(v))  # TOML spells inf, -inf and nan as Python does
     if isinstance(v, str):
         # JSON's escapes are TOML's; DEL is a control character TOML wants escaped too
         return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")

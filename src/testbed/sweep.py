@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import binomtest
 
-from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, int_at_least, path_arg, prepare_out_dir, run_cli
 from testbed.controller import APFController
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--maps", type=int_at_least(1), default=50, help="number of generated maps")
     p.add_argument("--seed", type=int_at_least(0), default=1000, help="seed of the first map")
     p.add_argument("--physics", choices=BACKENDS, default="mujoco")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=path_arg, required=True)
     add_generator_options(p)
     args = p.parse_args(argv)
     spec = generator_spec(p, args)

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import math
+import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -163,7 +166,8 @@ def _feature_profile(feature: Feature, x: np.ndarray, y: np.ndarray) -> np.ndarr
         qx = np.abs(u) - feature.size_m[0] / 2
         qy = np.abs(v) - feature.size_m[1] / 2
         s = np.hypot(np.maximum(qx, 0), np.maximum(qy, 0)) + np.minimum(np.maximum(qx, qy), 0)
-    t = np.clip(s / feature.flank_m, 0.0, 1.0)
+    with np.errstate(over="ignore"):  # a flank of a denormal width is a step
+        t = np.clip(s / feature.flank_m, 0.0, 1.0)
     return feature.height_m * 0.5 * (1.0 + np.cos(math.pi * t))
 
 
@@ -223,9 +227,13 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
              band: int = 1) -> ElevationMap:
     """Load a GeoTIFF (or any GDAL raster) DEM with rasterio.
 
-    A projected CRS in metres is used as it is. A geographic CRS is converted to metres by an
+    A projected or local (engineering) CRS is converted from its linear unit (metres, km, feet)
+    to metres. A geographic CRS (in its angular unit) is converted to metres by an
     equirectangular (latitude/longitude) projection about the map centre with the CRS's body
-    radius: ``dx = R cos(lat0) dlon``, ``dy = R dlat`` (pixels may be non-square). NoData and
+    radius: ``dx = R cos(lat0) dlon``, ``dy = R dlat`` (pixels may be non-square). Any other
+    CRS (geocentric, say) is refused, as is a raster of more than MAX_CELLS cells (before it is
+    read). Elevations are scaled and offset as the band says, and converted from its unit
+    (none means metres; km and feet are known, any other unit is refused). NoData and
     non-finite cells become NaN. Rows are flipped so that row 0 is the southern edge.
 
     Args:
@@ -237,15 +245,51 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
         The elevation map.
     """
     import rasterio
-    from rasterio.errors import RasterioError, RasterioIOError
-    from rasterio.windows import Window
+    from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
+    _use_bundled_proj_data(rasterio)
     if not path.exists():
         raise TerrainError(f"{path}: DEM file not found")
-    try:
-        ds = rasterio.open(path)
-    except RasterioIOError as exc:
-        raise TerrainError(f"{path}: not a readable raster ({str(exc).splitlines()[0]})") from None
+    with warnings.catch_warnings():  # a raster without georeferencing is refused below
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        try:
+            ds = rasterio.open(path)
+        except RasterioIOError as exc:
+            raise TerrainError(f"{path}: not a readable raster ({_gdal_reason(exc)})"
+                               ) from None
+        return _read_dem(ds, path, window, band)
+
+
+# a band's unit (GDAL's unit type) -> metres; no unit means metres
+_VERTICAL_UNITS = {"": 1.0, "m": 1.0, "metre": 1.0, "meter": 1.0, "metres": 1.0, "meters": 1.0,
+                   "km": 1000.0, "kilometre": 1000.0, "kilometer": 1000.0, "ft": 0.3048,
+                   "foot": 0.3048, "feet": 0.3048, "us survey foot": 1200.0 / 3937.0,
+                   "us-ft": 1200.0 / 3937.0}
+
+
+def _gdal_reason(exc: BaseException) -> str:
+    """The first line of the innermost cause of a rasterio error (GDAL's own message; the
+    outer one may only say "See previous exception for details")."""
+    while exc.__cause__ is not None:
+        exc = exc.__cause__
+    lines = str(exc).splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _use_bundled_proj_data(rasterio: Any) -> None:
+    """Point PROJ at the database that rasterio's wheel bundles, unless the user set one (else
+    PROJ prints "Cannot find proj.db" when it looks up a CRS's units)."""
+    bundled = Path(rasterio.__file__).parent / "proj_data"
+    if not ({"PROJ_DATA", "PROJ_LIB"} & set(os.environ)) and (bundled / "proj.db").is_file():
+        os.environ["PROJ_DATA"] = str(bundled)
+
+
+def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, band: int
+              ) -> ElevationMap:
+    """`load_dem` on an open rasterio dataset (which it closes)."""
+    from rasterio.errors import RasterioError
+    from rasterio.windows import Window
+
     with ds:
         if band > ds.count:
             raise TerrainError(f"{path}: band {band} requested but the raster has {ds.count}")
@@ -256,17 +300,27 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
                 raise TerrainError(f"{path}: window {list(window)} exceeds the raster "
                                    f"({ds.width} x {ds.height} pixels)")
             win = Window(col, row, width, height)
+        cells = (win.width * win.height) if win is not None else ds.width * ds.height
+        if cells > MAX_CELLS:  # before reading it into memory
+            raise TerrainError(f"{path}: DEM of {cells:,} cells is too large (limit "
+                               f"{MAX_CELLS // 1_000_000}M cells; use a window)")
         if ds.dtypes[band - 1].startswith("complex"):
             raise TerrainError(f"{path}: band {band} holds complex numbers, not elevations")
         try:
             data = ds.read(band, window=win, masked=True).astype(float)
         except RasterioError as exc:
             raise TerrainError(f"{path}: cannot read the raster "
-                               f"({str(exc).splitlines()[0]})") from None
+                               f"({_gdal_reason(exc)})") from None
         transform = ds.window_transform(win) if win is not None else ds.transform
         crs = ds.crs
         scale = ds.scales[band - 1] if ds.scales else 1.0
         offset = ds.offsets[band - 1] if ds.offsets else 0.0
+        unit = (ds.units[band - 1] if ds.units else None) or ""
+    to_m = _VERTICAL_UNITS.get(unit.strip().lower())
+    if to_m is None:
+        raise TerrainError(f"{path}: band {band}'s unit {unit!r} is not a length this loader "
+                           f"knows ({', '.join(sorted(k for k in _VERTICAL_UNITS if k))})")
+    scale, offset = scale * to_m, offset * to_m
     if transform.b != 0 or transform.d != 0:
         raise TerrainError(f"{path}: rotated rasters are not supported")
     elevation = np.ma.filled(data, np.nan) * scale + offset
@@ -280,11 +334,14 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
         raise TerrainError(f"{path}: DEM has a zero or non-finite pixel size ({px} x {py})")
     if crs is None:
         raise TerrainError(f"{path}: DEM has no coordinate reference system")
+    unit, factor = crs.units_factor  # metres, or radians, per CRS unit
     if crs.is_geographic:
         radius = body_radius_m(crs)
+        deg = math.degrees(factor)  # degrees per CRS unit (1 unless the CRS is in grads, say)
+        px, py = px * deg, py * deg
         ny, nx = elevation.shape
-        lat0 = transform.f + transform.e * ny / 2
-        lats = (transform.f, transform.f + transform.e * ny)
+        lat0 = (transform.f + transform.e * ny / 2) * deg
+        lats = (transform.f * deg, (transform.f + transform.e * ny) * deg)
         if max(abs(v) for v in lats) > 90.0 or abs(lat0) >= 89.0:
             raise TerrainError(f"{path}: latitudes {min(lats):.4f}..{max(lats):.4f} deg are "
                                "outside -90..90 or too close to a pole for the "
@@ -293,9 +350,12 @@ def load_dem(path: Path, window: tuple[int, int, int, int] | None = None,
         dy = radius * math.radians(py)
         kind = f"geographic, R = {radius:.0f} m, lat0 = {lat0:.4f} deg"
     else:
-        factor = crs.linear_units_factor[1] if crs.is_projected else 1.0
+        wkt = crs.to_wkt()
+        if not (crs.is_projected or wkt.startswith(("LOCAL_CS", "ENGCRS", "ENGINEERINGCRS"))):
+            raise TerrainError(f"{path}: DEM's CRS is neither geographic, projected nor local "
+                               f"({wkt.split('[', 1)[0]}), so its cells have no map size")
         dx, dy = px * factor, py * factor
-        kind = "projected"
+        kind = "projected" if factor == 1.0 else f"projected, {unit}"
     if transform.e < 0:  # north-up raster: row 0 is the north edge
         elevation = elevation[::-1]
     if transform.a < 0:

@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from testbed.checkpoint import atomic_write_json, atomic_write_text
-from testbed.cli import ArgParser, int_at_least, prepare_out_dir, run_cli
+from testbed.cli import ArgParser, int_at_least, path_arg, prepare_out_dir, run_cli
 from testbed.errors import TestbedError
-from testbed.evaluate import scenarios_dir
+from testbed.evaluate import scenario_argument, scenarios_dir
 from testbed.executors import EXECUTOR_NAMES, make_executor
 from testbed.fitness import Penalties, TrainingObjective, scenario_paths
 from testbed.ga import GAConfig, GAResult, GenerationRecord, run_ga
@@ -84,9 +84,7 @@ def _scenario_list(names: list[str] | None) -> list[Path]:
     """Scenario arguments: file paths, or names of files in scenarios/."""
     paths = []
     for item in names or list(DEFAULT_TRAINING):
-        p = Path(item)
-        if not p.suffix:
-            p = scenarios_dir() / f"{item}.toml"
+        p = scenario_argument(item)
         load_scenario(p)  # validate early, with a clear message
         paths.append(p)
     return paths
@@ -151,6 +149,8 @@ def _run_settings(args: argparse.Namespace, scenarios: list[Path]) -> dict[str, 
     return {"scenarios": [str(p.resolve()) for p in scenarios], "physics": args.physics}
 
 
+_INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
+
 # options that define a run: given with --resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalty", "out")
 
@@ -194,21 +194,30 @@ def _resumed_settings(args: argparse.Namespace, settings_path: Path
     chunk size that ``args`` may change), after checking its scenario files are unchanged."""
     try:
         saved = json.loads(settings_path.read_text())
-        scenarios = [Path(p) for p in saved["settings"]["scenarios"]]
-        args.physics = saved["settings"]["physics"]
-        args.init = saved["settings"].get("init", "expert")
-        penalties = Penalties(**saved["settings"].get("penalties", {}))
-        hashes = saved["settings"].get("scenario_sha256")
+        settings = saved["settings"]
+        scenarios = [Path(p) for p in settings["scenarios"]]
+        args.physics = settings["physics"]
+        args.init = settings.get("init", "expert")
+        penalties = Penalties(**settings.get("penalties", {}))
+        hashes = settings.get("scenario_sha256")
         config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
             ("generations", args.generations), ("stall_generations", args.stall),
             ("chunk_size", args.chunk_size)) if v is not None}})
-    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError) as exc:
+        if not scenarios:
+            raise ValueError("no scenarios")
+        if args.physics not in BACKENDS or args.init not in _INITS:
+            raise ValueError(f"physics {args.physics!r} or init {args.init!r} is not known")
+        if hashes is not None and (not isinstance(hashes, list) or len(hashes) != len(scenarios)
+                                   or not all(isinstance(h, str) for h in hashes)):
+            raise ValueError("scenario_sha256 must list one hash per scenario")
+    except (OSError, ValueError, KeyError, TypeError, OverflowError, RecursionError,
+            AttributeError) as exc:
         raise RunError(f"{settings_path}: corrupt run settings ({type(exc).__name__}: "
                        f"{exc})") from None
-    for path, digest in zip(scenarios, hashes or [], strict=False):
+    for i, path in enumerate(scenarios):
         if not path.is_file():
             raise RunError(f"{path}: scenario file of the run not found")
-        if file_sha256(path) != digest:
+        if hashes is not None and file_sha256(path) != hashes[i]:
             raise RunError(f"{path}: scenario file changed since the run started (its SHA-256 "
                            f"is in {settings_path.name}); start a new run")
     if config.__dict__ != saved["ga"]:  # a later resume continues with the new stopping rules
@@ -318,16 +327,16 @@ def main(argv: list[str] | None = None) -> int:
                    help="most genomes per lockstep batch (memory bound; a generation is split "
                         "into at least one batch per worker; results do not depend on it; "
                         f"default {GAConfig.chunk_size})")
-    p.add_argument("--init", choices=("expert", "random"), default=None,
+    p.add_argument("--init", choices=_INITS, default=None,
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")
     p.add_argument("--penalty", action="append", default=[], metavar="NAME=VALUE",
                    help="change a fitness penalty weight (repeatable; e.g. "
                         "clearance_margin_m=0.25; see testbed.fitness.Penalties)")
-    p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
+    p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk-size may change)")
-    p.add_argument("--out", type=Path, default=None, metavar="RUN_DIR",
+    p.add_argument("--out", type=path_arg, default=None, metavar="RUN_DIR",
                    help=f"a new run's directory (default {DEFAULT_OUT}; it must not hold a "
                         "run already)")
     args = p.parse_args(argv)
