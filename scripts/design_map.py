@@ -65,14 +65,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hurst", type=finite_float, default=0.9, help="in (0, 1)")
     p.add_argument("--relief", type=finite_float, default=1.4, help="peak to peak [m], >= 0")
     p.add_argument("--cutoff", type=finite_float, default=8.0, help="[m], >= 0")
-    p.add_argument("--clearance", type=finite_float, default=1.5, help="[m]")
+    p.add_argument("--clearance", type=finite_float, default=1.5, help="[m], >= 0")
     p.add_argument("--flat", type=positive_float, default=2.0, help="[deg]")
     p.add_argument("--optimal-share", type=_share, default=0.5, help="in [0, 1]")
     p.add_argument("--verbose", action="store_true")
     p.add_argument("--min-obstacles", type=_share, default=0.10, help="in [0, 1]")
     a = p.parse_args(argv)
-    if not 0.0 < a.hurst < 1.0 or a.relief < 0 or a.cutoff < 0:
-        p.error("need 0 < --hurst < 1, --relief >= 0 and --cutoff >= 0")
+    if not 0.0 < a.hurst < 1.0 or min(a.relief, a.cutoff, a.clearance) < 0:
+        p.error("need 0 < --hurst < 1 and --relief, --cutoff and --clearance >= 0")
+    if a.seeds[1] <= a.seeds[0]:
+        p.error(f"--seeds {a.seeds[0]} {a.seeds[1]} is an empty range (END is excluded)")
 
     def body() -> int:
         base = [load_scenario(scenario_argument(n)) for n in a.scenarios]

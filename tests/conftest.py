@@ -6,6 +6,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from testbed.scenario_toml import to_toml
@@ -46,3 +47,11 @@ def write_scenario(tmp_path: Path):
         return path
 
     return write
+
+
+def save_history(path: Path, n: int = 10, **override: Any) -> Path:
+    """Write a history.npz of n samples of a still 4-robot team, with arrays overridden."""
+    arrays = {"t": np.arange(n) * 0.1, "robot_pos": np.zeros((n, 4, 3)),
+              "box_pos": np.zeros((n, 3)), "box_quat": np.tile([1.0, 0, 0, 0], (n, 1))}
+    np.savez(path, **{**arrays, **override})
+    return path

@@ -20,9 +20,9 @@ from testbed import sweep as sweep_cli
 from testbed import train as train_cli
 from testbed.errors import TerrainError
 from testbed.scenario_toml import to_toml
-from testbed.terrain import load_dem
+from testbed.terrain import check_elevation, load_dem
 
-from conftest import FLAT, MOLA_DEM
+from conftest import FLAT, MOLA_DEM, save_history
 
 
 def _one_line(capsys, code: int, *fragments: str) -> str:  # noqa: ANN001
@@ -112,13 +112,6 @@ def _render(args: list[str]) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def _history(path: Path, n: int = 10, **override: Any) -> Path:
-    arrays = {"t": np.arange(n) * 0.1, "robot_pos": np.zeros((n, 4, 3)),
-              "box_pos": np.zeros((n, 3)), "box_quat": np.tile([1.0, 0, 0, 0], (n, 1))}
-    np.savez(path, **{**arrays, **override})
-    return path
-
-
 def test_bad_render_inputs(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     scenario = write_scenario(flat_doc)
     base = ["--scenario", str(scenario), "--physics", "kinematic"]
@@ -129,9 +122,9 @@ def test_bad_render_inputs(write_scenario, flat_doc, tmp_path) -> None:  # noqa:
         (["--width", "100000", "--out", str(tmp_path / "a.mp4")], "px a side"),
         (["--out", str(tmp_path / "a.gif")], "must end in"),
         (["--out", str(tmp_path)], "existing directory"),
-        (["--history", str(_history(tmp_path / "empty.npz", 0)), "--out",
+        (["--history", str(save_history(tmp_path / "empty.npz", 0)), "--out",
           str(tmp_path / "a.mp4")], "at least one sample"),
-        (["--history", str(_history(tmp_path / "short.npz", box_quat=np.zeros((3, 4)))),
+        (["--history", str(save_history(tmp_path / "short.npz", box_quat=np.zeros((3, 4)))),
           "--out", str(tmp_path / "a.mp4")], "'box_quat'"),
     ]
     for extra, fragment in cases:
@@ -242,7 +235,7 @@ def test_a_raster_without_georeferencing_is_one_line(write_scenario, flat_doc, t
         ds.write(np.zeros((40, 40), dtype=np.uint8), 1)
     flat_doc["terrain"] = {"source": "dem", "path": str(plain)}
     _one_line(capsys, map_cli.main([str(write_scenario(flat_doc)), "--out", str(tmp_path / "m")]),
-              "no coordinate reference system")
+              "no geotransform")
 
 
 @pytest.mark.parametrize("source", ["dem", "file"])
@@ -486,8 +479,11 @@ def test_resume_before_the_first_checkpoint_starts_the_run_it_was(write_scenario
     ("design_map.py", ["--hurst", "2"], "--hurst"),
     ("design_map.py", ["--relief", "-1"], "--relief"),
     ("design_map.py", ["--optimal-share", "3"], "--optimal-share"),
+    ("design_map.py", ["--seeds", "5", "2"], "empty range"),
+    ("design_map.py", ["--clearance", "-1"], "--clearance"),
     ("clearance_profile.py", ["--clearance", "-1"], "--clearance"),
-], ids=["missing-scenario", "seed-text", "hurst", "relief", "share", "clearance"])
+], ids=["missing-scenario", "seed-text", "hurst", "relief", "share", "seed-range",
+        "design-clearance", "clearance"])
 def test_scripts_refuse_bad_input_in_one_line(tmp_path, script: str, args: list[str],  # noqa: ANN001
                                               fragment: str) -> None:
     repo = Path(__file__).resolve().parents[1]
@@ -505,3 +501,67 @@ def test_design_map_refuses_a_scenario_the_paper_has_no_ratio_for(write_scenario
                          timeout=120)
     assert run.returncode == 2 and "not one of the paper's scenarios" in run.stderr
     assert len(run.stderr.strip().splitlines()) == 1
+
+
+# --- second audit ------------------------------------------------------------------------------
+
+def _npy_with_header(path: Path, shape: tuple[int, ...], descr: str = "<f8") -> Path:
+    """A .npy whose header declares a shape, followed by a few bytes only."""
+    with open(path, "wb") as handle:
+        np.lib.format.write_array_header_1_0(
+            handle, {"descr": descr, "fortran_order": False, "shape": shape})
+        handle.write(b"\0" * 800)
+    return path
+
+
+@pytest.mark.parametrize(("make", "fragment"), [
+    (lambda p: _npy_with_header(p, (100_000, 100_000)), "too large"),
+    (lambda p: np.save(p, np.zeros((5, 5), "m8[s]")), "real numbers"),
+    (lambda p: np.savez(p.with_suffix(".npz"), a=np.zeros((5, 5))) or
+     p.with_suffix(".npz").rename(p), "a .npz archive"),
+    (lambda p: p.write_text("1 2 3\n4 5 6\n7 8 9\n"), "no NumPy header"),
+], ids=["huge-header", "timedelta", "npz", "text"])
+def test_npy_maps_are_checked_from_their_header(write_scenario, flat_doc, tmp_path, capsys,  # noqa: ANN001
+                                                make: Any, fragment: str) -> None:
+    make(tmp_path / "z.npy")
+    flat_doc["terrain"] = {"source": "file", "path": "z.npy", "resolution_m": 0.5}
+    path = write_scenario(flat_doc)
+    _one_line(capsys, map_cli.main([str(path), "--out", str(tmp_path / "m")]), fragment,
+              "z.npy")
+
+
+def test_world_errors_name_the_scenario_file(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001
+    good = write_scenario(flat_doc)
+    flat_doc["team"]["initial"] = [[-3, 6], [-1, 6], [-1, 4], [-3, 4]]
+    bad = write_scenario(flat_doc, "off_the_map.toml")
+    _one_line(capsys, evaluate_cli.main(["--scenario", str(good), "--scenario", str(bad),
+                                         "--physics", "kinematic", "--out", str(tmp_path / "e")]),
+              "off_the_map.toml: ", "outside the map")
+
+
+@pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")  # writing it
+def test_cells_too_large_and_dems_without_a_geotransform(tmp_path: Path) -> None:
+    from rasterio.transform import Affine
+
+    data = np.zeros((8, 8), dtype=np.float32)
+    huge = _geotiff(tmp_path / "huge.tif", data, Affine(1e300, 0, 0, 0, -1e300, 0), "EPSG:32633")
+    with pytest.raises(TerrainError, match="cell size .* is not usable"):
+        check_elevation(load_dem(huge), "huge.tif")
+    bare = _geotiff(tmp_path / "bare.tif", data, Affine.identity(), "EPSG:32633")
+    with pytest.raises(TerrainError, match="no geotransform"):
+        load_dem(bare)
+
+
+def test_training_inputs_are_checked_before_the_run_is_recorded(write_scenario, flat_doc,  # noqa: ANN001
+                                                                tmp_path, capsys) -> None:
+    good = write_scenario(flat_doc)
+    flat_doc["team"]["initial"] = [[-3, 6], [-1, 6], [-1, 4], [-3, 4]]
+    bad = write_scenario(flat_doc, "off_the_map.toml")
+    out = tmp_path / "run"
+    _one_line(capsys, _train(bad, out), "off_the_map.toml")
+    assert not (out / "run.json").exists()
+    assert _train(good, out) == 0  # the directory is still free for a new run
+    capsys.readouterr()
+    _one_line(capsys, train_cli.main(["--scenarios", str(good), "--physics", "kinematic",
+                                      "--penalty", "energy_per_kj=1", "--out",
+                                      str(tmp_path / "energy")]), "energy_per_kj", "mujoco")

@@ -12,6 +12,8 @@ import pytest
 
 from testbed.render import RenderError, configure_gl
 
+from conftest import save_history
+
 
 def _run_render(args: list[str], env_gl: str | None = None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
@@ -85,3 +87,62 @@ def test_missing_gl_library_names_packages(monkeypatch) -> None:  # noqa: ANN001
 def test_gl_choice_respects_env(monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     assert configure_gl() == "osmesa"
+
+
+def _world(write_scenario, flat_doc):  # noqa: ANN001, ANN202
+    from testbed.scenario import load_scenario
+    from testbed.world import build_world
+
+    return build_world(load_scenario(write_scenario(flat_doc)))
+
+
+def test_history_values_are_checked_and_made_float(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    from testbed.video import HistoryError, load_history
+
+    world = _world(write_scenario, flat_doc)
+    ints = load_history(save_history(tmp_path / "int.npz", robot_pos=np.ones((10, 4, 3), int),
+                                      box_quat=np.tile([2, 0, 0, 0], (10, 1))), world)
+    assert ints["robot_pos"].dtype == np.float64 and (ints["robot_pos"] == 1.0).all()
+    assert (ints["box_quat"] == [1.0, 0, 0, 0]).all()  # normalised
+    np.save(tmp_path / "plain.npy", np.zeros((10, 4, 3)))
+    (tmp_path / "text.npz").write_text("t,x\n0,1\n")
+    bad = {
+        "plain.npy": "not a .npz archive",
+        "text.npz": "not a .npz archive",
+        "complex.npz": "real numbers",
+        "zero_quat.npz": "zero quaternion",
+        "far.npz": "positions beyond",
+        "timedelta.npz": "real numbers",
+    }
+    save_history(tmp_path / "complex.npz", robot_pos=np.zeros((10, 4, 3), complex))
+    save_history(tmp_path / "zero_quat.npz", box_quat=np.zeros((10, 4)))
+    save_history(tmp_path / "far.npz", box_pos=np.full((10, 3), 1e300))
+    save_history(tmp_path / "timedelta.npz", t=np.arange(10).astype("m8[s]"))
+    for name, fragment in bad.items():
+        with pytest.raises(HistoryError, match=fragment):
+            load_history(tmp_path / name, world)
+
+
+def test_frames_sample_simulated_time_at_speed_over_fps() -> None:
+    from testbed.errors import TestbedError
+    from testbed.video import frame_samples
+
+    t = np.arange(11) * 0.1  # 1 s of history
+    # 1 simulated second per video second at 20 fps: each 0.1 s sample shows for two frames
+    assert frame_samples(t, 20, 1.0, None).tolist() == [k // 2 for k in range(21)]
+    assert frame_samples(t, 20, 4.0, None).tolist() == [0, 2, 4, 6, 8, 10]
+    assert frame_samples(t, 20, 4.0, 0.5).tolist() == [0, 2, 4]
+    assert frame_samples(t, 5, 100.0, None).tolist() == [0]
+    with pytest.raises(TestbedError, match="frames"):
+        frame_samples(np.arange(2) * 1e6, 240, 1e-3, None)
+
+
+@pytest.mark.parametrize(("width", "height", "fps"), [(63, 48, 20), (64, 47, 20), (64, 48, 241)])
+def test_odd_video_sizes_and_huge_rates_are_refused(write_scenario, flat_doc, tmp_path,  # noqa: ANN001
+                                                    width: int, height: int, fps: int) -> None:
+    from testbed.errors import TestbedError
+    from testbed.video import render_video
+
+    with pytest.raises(TestbedError, match="even|--fps"):
+        render_video(write_scenario(flat_doc), tmp_path / "x.mp4", fps=fps, width=width,
+                     height=height)

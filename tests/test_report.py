@@ -18,7 +18,7 @@ def test_report_writes_figures_summary_and_metrics(write_scenario, flat_doc, tmp
     flat_doc["limits"]["max_time_s"] = 20
     path = write_scenario(flat_doc)
     out = tmp_path / "report"
-    summary = write_report("apf", out, [path])
+    summary = write_report(None, out, [path])  # the shipped controller and the APF
     assert (out / "terrain_flat.png").stat().st_size > 10_000
     for label in ("trained", "apf"):
         for fig in FIGURES:
@@ -39,7 +39,7 @@ def test_report_writes_figures_summary_and_metrics(write_scenario, flat_doc, tmp
 def test_report_says_how_failed_episodes_ended(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     """A limit too short to arrive: both controllers time out while still closing in."""
     flat_doc["limits"]["max_time_s"] = 4
-    summary = write_report("apf", tmp_path / "report", [write_scenario(flat_doc)])
+    summary = write_report(None, tmp_path / "report", [write_scenario(flat_doc)])
     text = summary.read_text()
     notes = [r for r in text.splitlines() if r.startswith("* flat, ")]
     assert len(notes) == 2 and all("timeout, slow at 4.0 s" in n for n in notes), notes
@@ -61,6 +61,9 @@ def test_report_keeps_scenarios_of_the_same_name_apart(write_scenario, flat_doc,
     assert metrics["01-Jezero ☄ 1/apf"] != metrics["02-Jezero ☄ 1/apf"]
     text = summary.read_text()
     assert "| 01-Jezero ☄ 1 | apf |" in text and "| 02-Jezero ☄ 1 | apf |" in text
+    # the APF asked for is the baseline: run once, not also shown as a trained controller
+    assert "trained" not in text and not any("trained" in k for k in metrics)
+    assert not (out / "01-Jezero ☄ 1" / "trained").exists()
 
 
 def _metrics(name: str, ratio: float, **kw) -> dict:  # noqa: ANN003

@@ -156,7 +156,7 @@ def test_terrain_not_2d(flat_doc, write_scenario, capsys, tmp_path) -> None:  # 
 def test_terrain_unreadable(flat_doc, write_scenario, capsys, tmp_path) -> None:  # noqa: ANN001
     (tmp_path / "junk.npy").write_bytes(b"this is not numpy")
     flat_doc["terrain"] = {"source": "file", "path": "junk.npy", "resolution_m": 0.5}
-    assert "not a readable .npy" in _both_clis(capsys, write_scenario(flat_doc), tmp_path)
+    assert "not a .npy array" in _both_clis(capsys, write_scenario(flat_doc), tmp_path)
 
 
 def test_dem_not_a_raster(flat_doc, write_scenario, capsys, tmp_path) -> None:  # noqa: ANN001

@@ -123,6 +123,14 @@ class TrainingObjective:
     universes: Universes = field(default_factory=Universes)
     stall: StallRule | None = field(default_factory=StallRule)
 
+    def worlds(self) -> list[World]:
+        """The training worlds, built once per process.
+
+        Raises:
+            TestbedError: For a scenario that does not build (naming its file).
+        """
+        return _worlds(self.scenarios)
+
     def episodes(self, genomes: np.ndarray) -> tuple[list[World], list[EpisodeResult]]:
         """Run every genome on every scenario; results are genome-major.
 

@@ -498,7 +498,10 @@ def _check_state(state: _State, config: GAConfig, n_genes: int) -> None:
     if not config.min_step <= state.step <= config.max_step:
         raise ValueError(f"mutation step {state.step} is outside [{config.min_step}, "
                          f"{config.max_step}]")
-    random.Random().setstate(state.random_state)  # raises for a malformed state
+    try:
+        random.Random().setstate(state.random_state)
+    except (TypeError, ValueError, IndexError):
+        raise ValueError("the random-number state is malformed") from None
 
 
 def _load_checkpoint(path: Path, config: GAConfig, n_genes: int) -> _State:

@@ -103,19 +103,23 @@ def write_report(controller_arg: str | None, out: Path,
     prepare_out_dir(out)
     rows, all_metrics, seen_terrain, notes = [], {}, {}, []
     folders = output_names([w.scenario.name for w in worlds])
+    # the controller and the baseline; the baseline once if it is the controller asked for
+    runs: list[tuple[str, Any]] = [("apf", APFController())]
+    if controller != APFController():
+        runs.insert(0, ("trained", controller))
     for path, world, folder in zip(paths, worlds, folders, strict=True):
         name = world.scenario.name
         key = repr(world.scenario.terrain)
         if key not in seen_terrain:
             seen_terrain[key] = terrain_figure(world, out / f"terrain_{folder}.png")
-        for label, ctrl in (("trained", controller), ("apf", APFController())):
+        for label, ctrl in runs:
             result = run_episode(world, ctrl, "mujoco", exact_energy=True)
             m = episode_metrics(result, world)
             m["meets_paper"] = meets_paper(m, world.scenario.traversability.max_slope_deg)
             where = out / folder / label
             episode_figures(result, world, where)
             np.savez_compressed(where / "history.npz", **result.to_npz_dict())
-            if videos and label == "trained":
+            if videos and label == runs[0][0]:
                 _render(path, where / "history.npz", where / "video.mp4")
             all_metrics[f"{folder}/{label}"] = m
             shown = label if label == "apf" else "trained GFS"

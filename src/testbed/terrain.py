@@ -73,6 +73,7 @@ class ElevationMap:
 
 
 MAX_CELLS = 25_000_000  # largest map, in cells
+MAX_CELL_M = 100_000.0  # largest cell side [m] (a whole planet at 1 deg a cell is ~60 km)
 MAX_ABS_ELEVATION_M = 1e6  # largest |elevation| accepted, in [m] (Olympus Mons: 2.2e4)
 
 
@@ -100,15 +101,15 @@ def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> Elevat
     """The map, if its size, cell size and elevations are within what the testbed handles.
 
     Raises:
-        TerrainError: For more than MAX_CELLS cells, a cell size that is not finite or is
-            under 1 mm, an elevation beyond MAX_ABS_ELEVATION_M, or (with ``nodata``
+        TerrainError: For more than MAX_CELLS cells, a cell size that is not finite, under
+            1 mm or over MAX_CELL_M, an elevation beyond MAX_ABS_ELEVATION_M, or (with ``nodata``
             False, for generated maps) a non-finite one.
     """
     ny, nx = em.shape
     _check_cells(nx, ny, where)
-    if not all(math.isfinite(d) and d >= 1e-3 for d in (em.dx, em.dy)):
+    if not all(math.isfinite(d) and 1e-3 <= d <= MAX_CELL_M for d in (em.dx, em.dy)):
         raise TerrainError(f"{where}: cell size {em.dx:g} x {em.dy:g} m is not usable "
-                           "(finite and at least 1 mm)")
+                           f"(1 mm to {MAX_CELL_M / 1000:g} km)")
     finite = np.isfinite(em.elevation)
     if not nodata and not finite.all():
         raise TerrainError(f"{where}: the generated elevations are not finite (too large?)")
@@ -116,7 +117,7 @@ def check_elevation(em: ElevationMap, where: str, nodata: bool = True) -> Elevat
     top = float(np.abs(z).max()) if z.size else 0.0
     if top > MAX_ABS_ELEVATION_M:
         raise TerrainError(f"{where}: elevations beyond +-{MAX_ABS_ELEVATION_M:g} m "
-                           f"(largest {top:.3g} m)")
+                           f"(largest {top:.7g} m)")
     return em
 
 
@@ -187,19 +188,40 @@ def feature_surface(shape: tuple[int, int], dx: float, dy: float,
     return up + down
 
 
-def load_npy(path: Path, resolution_m: float) -> ElevationMap:
-    """Load a 2-D float elevation array in [m] (``array[r, c]`` at ``y = r*res, x = c*res``)."""
+def _npy_header(path: Path) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype a .npy file's header declares."""
     try:
-        arr = np.load(path, allow_pickle=False)
+        with open(path, "rb") as handle:
+            start = handle.read(6)
+            handle.seek(0)
+            if start[:4] == b"PK\x03\x04":
+                raise TerrainError(f"{path}: a .npz archive, not a .npy array (save one 2-D "
+                                   "array with numpy.save)")
+            if start != b"\x93NUMPY":
+                raise TerrainError(f"{path}: not a .npy array (no NumPy header)")
+            fmt = np.lib.format
+            version = fmt.read_magic(handle)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, _, dtype = read(handle)
     except FileNotFoundError:
         raise TerrainError(f"{path}: terrain file not found") from None
     except (OSError, ValueError, EOFError) as exc:
         raise TerrainError(f"{path}: not a readable .npy array ({exc})") from None
-    if not isinstance(arr, np.ndarray) or arr.ndim != 2:
-        shape = getattr(arr, "shape", None)
+    return shape, dtype
+
+
+def load_npy(path: Path, resolution_m: float) -> ElevationMap:
+    """Load a 2-D float elevation array in [m] (``array[r, c]`` at ``y = r*res, x = c*res``)."""
+    shape, dtype = _npy_header(path)  # checked before the array is read into memory
+    if len(shape) != 2:
         raise TerrainError(f"{path}: terrain array must be 2-D, got shape {shape}")
-    if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
-        raise TerrainError(f"{path}: terrain array must be real numbers, got dtype {arr.dtype}")
+    if dtype.kind not in "iuf":  # not bool, complex, times, text or records
+        raise TerrainError(f"{path}: terrain array must be real numbers, got dtype {dtype}")
+    _check_cells(shape[1], shape[0], str(path))
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        raise TerrainError(f"{path}: not a readable .npy array ({exc})") from None
     if min(arr.shape) < 3:
         raise TerrainError(f"{path}: terrain array must be at least 3 x 3, got {arr.shape}")
     elevation = arr.astype(float)
@@ -311,6 +333,8 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
         except RasterioError as exc:
             raise TerrainError(f"{path}: cannot read the raster "
                                f"({_gdal_reason(exc)})") from None
+        if ds.transform.is_identity and not ds.gcps[0]:  # what rasterio reports for none
+            raise TerrainError(f"{path}: DEM has no geotransform (pixel size and origin)")
         transform = ds.window_transform(win) if win is not None else ds.transform
         crs = ds.crs
         scale = ds.scales[band - 1] if ds.scales else 1.0

@@ -237,6 +237,9 @@ def _train_locked(args: argparse.Namespace, run_dir: Path, resume: bool) -> Path
         args.init = args.init or "expert"
         scenarios = _scenario_list(args.scenarios)
         penalties = parse_penalties(args.penalty)
+        if penalties.energy_per_kj > 0 and args.physics == "kinematic":
+            raise SettingError("--penalty energy_per_kj needs --physics mujoco (the kinematic "
+                               "model has no actuator work)")
         try:
             config = GAConfig(
                 population=64 if args.population is None else args.population,
@@ -246,12 +249,14 @@ def _train_locked(args: argparse.Namespace, run_dir: Path, resume: bool) -> Path
                 chunk_size=GAConfig.chunk_size if args.chunk_size is None else args.chunk_size)
         except ValueError as exc:
             raise SettingError(str(exc)) from None
+    objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics,
+                                  penalties=penalties)
+    objective.worlds()  # every scenario builds, before the run is recorded or any episode
+    if not resume:
         atomic_write_json(settings_path, {"settings": {
             **_run_settings(args, scenarios), "init": args.init,
             "scenario_sha256": [file_sha256(p) for p in scenarios],
             "penalties": asdict(penalties)}, "ga": config.__dict__})
-    objective = TrainingObjective(scenario_paths(scenarios), physics=args.physics,
-                                  penalties=penalties)
     t0 = time.perf_counter()
     step_s0 = STEP_TIMER["seconds"]
     progress = Progress(config.generations)

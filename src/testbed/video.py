@@ -14,10 +14,12 @@ from testbed.controllers import load_controller
 from testbed.episode import run_episode
 from testbed.errors import TestbedError
 from testbed.plots import ROBOT_COLOURS
-from testbed.scenario import load_scenario
+from testbed.scenario import COORDINATE_MAX_M, load_scenario
 from testbed.world import World, build_world
 
 MAX_PIXELS = 8192  # largest video side [px]
+MAX_FPS = 240  # frames per second of video
+MAX_FRAMES = 200_000  # frames in one video
 _TRAVERSABLE_RGB = (196, 160, 122)  # sand [0-255]
 _OBSTACLE_RGB = (70, 45, 40)  # dark rock [0-255]
 _TRAIL_EVERY_S = 0.5  # spacing of trail points [s]
@@ -62,14 +64,25 @@ def render_model(world: World) -> mujoco.MjModel:
 
 
 def load_history(path: Path, world: World) -> dict[str, np.ndarray]:
-    """A history.npz from `evaluate`, checked against the world."""
+    """A history.npz from `evaluate`, checked against the world (values as float64)."""
+    try:
+        with open(path, "rb") as handle:
+            magic = handle.read(4)
+    except FileNotFoundError:
+        raise HistoryError(f"{path}: history file not found") from None
+    except OSError as exc:
+        raise HistoryError(f"{path}: cannot read the history ({exc.strerror or exc})") from None
+    if magic != b"PK\x03\x04":
+        raise HistoryError(f"{path}: not a .npz archive (a history.npz from testbed.evaluate)")
     try:
         with np.load(path, allow_pickle=False) as data:
             hist = {k: data[k] for k in ("t", "robot_pos", "box_pos", "box_quat")}
-    except FileNotFoundError:
-        raise HistoryError(f"{path}: history file not found") from None
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError) as exc:
         raise HistoryError(f"{path}: not a history.npz from testbed.evaluate ({exc})") from None
+    for key, value in hist.items():
+        if value.dtype.kind not in "iuf":  # not bool, complex, time, text or objects
+            raise HistoryError(f"{path}: '{key}' must hold real numbers, got {value.dtype}")
+    hist = {k: v.astype(np.float64) for k, v in hist.items()}
     if hist["robot_pos"].ndim != 3 or hist["robot_pos"].shape[1] != world.n_robots:
         raise HistoryError(f"{path}: history has {hist['robot_pos'].shape[1:2]} robots, the "
                            f"scenario {world.n_robots}")
@@ -80,11 +93,37 @@ def load_history(path: Path, world: World) -> dict[str, np.ndarray]:
         if n < 1 or hist[key].shape != shape:
             raise HistoryError(f"{path}: '{key}' has shape {hist[key].shape}, expected {shape} "
                                f"(one row per sample, at least one sample)")
-        if not (np.issubdtype(hist[key].dtype, np.number) and np.isfinite(hist[key]).all()):
+        if not np.isfinite(hist[key]).all():
             raise HistoryError(f"{path}: '{key}' must hold finite numbers")
     if (np.diff(hist["t"]) <= 0).any():
         raise HistoryError(f"{path}: sample times 't' must increase")
+    if max(np.abs(hist["robot_pos"]).max(), np.abs(hist["box_pos"]).max()) > COORDINATE_MAX_M:
+        raise HistoryError(f"{path}: positions beyond +-{COORDINATE_MAX_M:g} m")
+    norm = np.linalg.norm(hist["box_quat"], axis=1)
+    if (norm < 1e-6).any():
+        raise HistoryError(f"{path}: 'box_quat' holds a zero quaternion")
+    hist["box_quat"] = hist["box_quat"] / norm[:, None]
     return hist
+
+
+def frame_samples(t: np.ndarray, fps: int, speed: float, max_seconds: float | None
+                  ) -> np.ndarray:
+    """The history sample shown in each video frame: frame i shows simulated time
+    ``t[0] + i * speed / fps`` (the latest sample at or before it), up to the end of the
+    history or ``max_seconds`` after its start. A slow ``speed`` repeats samples.
+
+    Raises:
+        TestbedError: If that makes more than MAX_FRAMES frames.
+    """
+    span = float(t[-1] - t[0])
+    if max_seconds is not None:
+        span = min(span, max_seconds)
+    n = int(math.floor(span * fps / speed + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise TestbedError(f"{span:g} s at --speed {speed:g} and --fps {fps} is {n:,} frames "
+                           f"(at most {MAX_FRAMES:,}): raise --speed or lower --max-seconds")
+    times = t[0] + np.arange(n) * (speed / fps)
+    return np.clip(np.searchsorted(t, times + 1e-9, side="right") - 1, 0, t.size - 1)
 
 
 def simulate_history(world: World, controller: str | None, physics: str) -> dict[str, np.ndarray]:
@@ -114,9 +153,7 @@ def frames(world: World, hist: dict[str, np.ndarray], camera: str, fps: int, spe
     data = mujoco.MjData(model)
     qadr = int(model.joint("box_joint").qposadr[0])
     t = hist["t"]
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.1
-    stride = max(1, int(round(speed / fps / dt)))
-    end = t.size if max_seconds is None else min(t.size, int(max_seconds / dt) + 1)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.1
     trail_stride = max(1, int(round(_TRAIL_EVERY_S / dt)))
     colours = [np.array(_rgb(ROBOT_COLOURS[i % len(ROBOT_COLOURS)]))
                for i in range(world.n_robots)]
@@ -125,7 +162,7 @@ def frames(world: World, hist: dict[str, np.ndarray], camera: str, fps: int, spe
     except mujoco.FatalError as exc:
         raise TestbedError(f"cannot render {width} x {height} px here ({exc})") from None
     with renderer:
-        for k in range(0, max(end, 1), stride):
+        for k in frame_samples(t, fps, speed, max_seconds):
             data.qpos[qadr:qadr + 3] = hist["box_pos"][k]
             data.qpos[qadr + 3:qadr + 7] = hist["box_quat"][k]
             mujoco.mj_forward(model, data)
@@ -151,24 +188,22 @@ def render_video(scenario: Path, out: Path, controller: str | None = None,
     import imageio.v2 as imageio
     from tqdm import tqdm
 
-    if not (fps > 0 and math.isfinite(speed) and speed > 0):
-        raise TestbedError("--fps and --speed must be finite and positive")
-    if not (16 <= width <= MAX_PIXELS and 16 <= height <= MAX_PIXELS):
-        raise TestbedError(f"the video size must be 16 to {MAX_PIXELS} px a side, got "
-                           f"{width} x {height}")
+    if not (0 < fps <= MAX_FPS and math.isfinite(speed) and speed > 0):
+        raise TestbedError(f"--fps must be 1 to {MAX_FPS} and --speed finite and positive")
+    if not (16 <= width <= MAX_PIXELS and 16 <= height <= MAX_PIXELS) or width % 2 or height % 2:
+        raise TestbedError(f"the video size must be even, 16 to {MAX_PIXELS} px a side (H.264), "
+                           f"got {width} x {height}")
     if max_seconds is not None and not (math.isfinite(max_seconds) and max_seconds > 0):
         raise TestbedError(f"--max-seconds must be finite and positive, got {max_seconds}")
     world = build_world(load_scenario(scenario))
     hist = load_history(history, world) if history else simulate_history(world, controller,
                                                                          physics)
     out.parent.mkdir(parents=True, exist_ok=True)
-    dt = float(hist["t"][1] - hist["t"][0]) if hist["t"].size > 1 else 0.1
-    end = hist["t"].size if max_seconds is None else min(hist["t"].size,
-                                                         int(max_seconds / dt) + 1)
-    n_total = len(range(0, max(end, 1), max(1, int(round(speed / fps / dt)))))
+    n_total = frame_samples(hist["t"], fps, speed, max_seconds).size
     count = 0
+    # H.264 (4:2:0) needs even sides; nothing is resized
     with imageio.get_writer(out, fps=fps, codec="libx264", quality=7,
-                            macro_block_size=8) as writer:
+                            macro_block_size=2) as writer:
         for frame in tqdm(frames(world, hist, camera, fps, speed, max_seconds, width, height),
                           total=n_total, unit="frame", desc="rendering", file=sys.stderr):
             writer.append_data(frame)

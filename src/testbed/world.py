@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from scipy import ndimage
 
-from testbed.errors import ScenarioError
+from testbed.errors import ScenarioError, TerrainError
 from testbed.scenario import Scenario
 from testbed.terrain import ElevationMap, build_elevation
 from testbed.traversability import NearestObstacle, TraversabilityMap, analyze
@@ -341,14 +341,20 @@ def build_world(scenario: Scenario) -> World:
     Raises:
         ScenarioError: For robots off the object's vertices, off the map or on obstacles.
         TerrainError: For a bad terrain source.
+        Either message starts with the scenario file's name, when it has one.
     """
-    layout = build_layout(scenario)
-    elevation = build_elevation(scenario.terrain)
-    tmap = analyze(elevation, scenario.traversability.patch_half_width,
-                   scenario.traversability.max_slope_deg)
-    check_placement(scenario, elevation, tmap)
-    world = World(scenario, elevation, tmap, layout)
-    check_clearance(world)
+    try:
+        layout = build_layout(scenario)
+        elevation = build_elevation(scenario.terrain)
+        tmap = analyze(elevation, scenario.traversability.patch_half_width,
+                       scenario.traversability.max_slope_deg)
+        check_placement(scenario, elevation, tmap)
+        world = World(scenario, elevation, tmap, layout)
+        check_clearance(world)
+    except (ScenarioError, TerrainError) as exc:
+        if scenario.path is None:
+            raise
+        raise type(exc)(f"{scenario.path.name}: {exc}") from None
     return world
 
 
