@@ -326,6 +326,8 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
         if cells > MAX_CELLS:  # before reading it into memory
             raise TerrainError(f"{path}: DEM of {cells:,} cells is too large (limit "
                                f"{MAX_CELLS // 1_000_000}M cells; use a window)")
+        if ds.transform.is_identity and not ds.gcps[0]:  # what rasterio reports for none
+            raise TerrainError(f"{path}: DEM has no geotransform (pixel size and origin)")
         if ds.dtypes[band - 1].startswith("complex"):
             raise TerrainError(f"{path}: band {band} holds complex numbers, not elevations")
         try:
@@ -333,8 +335,6 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
         except RasterioError as exc:
             raise TerrainError(f"{path}: cannot read the raster "
                                f"({_gdal_reason(exc)})") from None
-        if ds.transform.is_identity and not ds.gcps[0]:  # what rasterio reports for none
-            raise TerrainError(f"{path}: DEM has no geotransform (pixel size and origin)")
         transform = ds.window_transform(win) if win is not None else ds.transform
         crs = ds.crs
         scale = ds.scales[band - 1] if ds.scales else 1.0
@@ -358,7 +358,7 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
         raise TerrainError(f"{path}: DEM has a zero or non-finite pixel size ({px} x {py})")
     if crs is None:
         raise TerrainError(f"{path}: DEM has no coordinate reference system")
-    unit, factor = crs.units_factor  # metres, or radians, per CRS unit
+    crs_unit, factor = crs.units_factor  # metres, or radians, per CRS unit
     if crs.is_geographic:
         radius = body_radius_m(crs)
         deg = math.degrees(factor)  # degrees per CRS unit (1 unless the CRS is in grads, say)
@@ -379,7 +379,7 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
             raise TerrainError(f"{path}: DEM's CRS is neither geographic, projected nor local "
                                f"({wkt.split('[', 1)[0]}), so its cells have no map size")
         dx, dy = px * factor, py * factor
-        kind = "projected" if factor == 1.0 else f"projected, {unit}"
+        kind = "projected" if factor == 1.0 else f"projected, {crs_unit}"
     if transform.e < 0:  # north-up raster: row 0 is the north edge
         elevation = elevation[::-1]
     if transform.a < 0:
