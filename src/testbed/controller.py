@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from testbed.errors import finite_number
 from testbed.sensing import Observation
 
 
@@ -73,13 +73,10 @@ class APFController:
 
     def __post_init__(self) -> None:
         for k in APF_PARAMETERS:
-            v = getattr(self, k)
-            try:
-                number = isinstance(v, int | float) and not isinstance(v, bool) and v == float(v)
-            except OverflowError:  # an integer too large for a float
-                number = False
-            if not number or not math.isfinite(v) or v < 0:
-                raise ValueError(f"APF parameter {k!r} must be a finite number >= 0, got {v!r}")
+            v = finite_number(getattr(self, k))
+            if v is None or v < 0:
+                raise ValueError(f"APF parameter {k!r} must be a finite number >= 0, got "
+                                 f"{getattr(self, k)!r}")
         if self.goal_radius_m <= 0:
             raise ValueError(f"APF 'goal_radius_m' must be > 0, got {self.goal_radius_m}")
         if self.influence_m <= self.margin_m + APF_MIN_GAP_M:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 
@@ -25,6 +26,18 @@ class ControllerFileError(TestbedError):
 
 class OutputError(TestbedError):
     """An output path cannot be created or written."""
+
+
+def finite_number(value: object) -> float | None:
+    """A value read from a file as a finite float, or None if it is not a real number (a bool,
+    a string, NaN, an infinity, or an integer too large for a float)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
 
 
 def read_text_file(path: Path, error: type[TestbedError], what: str, hint: str = "") -> str:

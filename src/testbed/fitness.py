@@ -21,7 +21,6 @@ A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each n
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from testbed.episode import EpisodeResult, StallRule, run_episodes
+from testbed.errors import finite_number
 from testbed.ga import Evaluation
 from testbed.genome import Universes
 from testbed.gfs import GFSController
@@ -55,8 +55,8 @@ class Penalties:
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
-            number = isinstance(value, int | float) and not isinstance(value, bool)
-            if not number or not math.isfinite(value) or value < 0:
+            number = finite_number(value)
+            if number is None or number < 0:
                 raise ValueError(f"penalty {name!r} must be a finite number >= 0, got {value!r}")
 
 

@@ -16,13 +16,12 @@ rule fires, a FIS outputs 0 speed (that robot's term of the command vanishes).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from testbed.errors import ControllerFileError
+from testbed.errors import ControllerFileError, finite_number
 from testbed.fis import FISParams, evaluate_many
 from testbed.genome import N_GENES, DecodedGenomes, Universes, decode, structures
 from testbed.sensing import Observation
@@ -146,31 +145,22 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
         ControllerFileError: For a missing or malformed genome or universes.
     """
     genome = data.get("genome")
-    if (not isinstance(genome, list) or len(genome) != N_GENES
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in genome)):
-        raise ControllerFileError(f"{where}: 'genome' must be a list of {N_GENES} numbers")
-    try:
-        g = np.asarray(genome, dtype=float)
-    except OverflowError:
-        raise ControllerFileError(f"{where}: genome genes must be finite and in [0, 1]"
-                                  ) from None
-    if not np.isfinite(g).all() or g.min() < 0 or g.max() > 1:
-        raise ControllerFileError(f"{where}: genome genes must be finite and in [0, 1]")
+    genes = [finite_number(v) for v in genome] if isinstance(genome, list) else []
+    if len(genes) != N_GENES or any(v is None or not 0.0 <= v <= 1.0 for v in genes):
+        raise ControllerFileError(f"{where}: 'genome' must be a list of {N_GENES} numbers in "
+                                  "[0, 1]")
+    g = np.array(genes, dtype=float)
     raw = data.get("universes", {})
     valid = set(Universes.__dataclass_fields__)
     if not isinstance(raw, dict) or set(raw) - valid:
         bad = sorted(set(raw) - valid) if isinstance(raw, dict) else ["(not an object)"]
         raise ControllerFileError(f"{where}: unknown universe {bad[0]!r} "
                                   f"(valid: {', '.join(sorted(valid))})")
-    for k, v in raw.items():
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise ControllerFileError(f"{where}: universe {k!r} must be a number, got {v!r}")
-    try:
-        universes = Universes(**{k: float(v) for k, v in raw.items()})
-    except OverflowError:
-        raise ControllerFileError(f"{where}: universes must be finite numbers") from None
-    for k, v in universes.__dict__.items():
+    values = {k: finite_number(v) for k, v in raw.items()}
+    for k, v in values.items():
         top = UNIVERSE_MAX_MPS if k.endswith("_mps") else UNIVERSE_MAX_M
-        if not (math.isfinite(v) and 0 < v <= top):
-            raise ControllerFileError(f"{where}: universe {k!r} must be in (0, {top:g}], got {v}")
+        if v is None or not 0 < v <= top:
+            raise ControllerFileError(f"{where}: universe {k!r} must be a number in (0, {top:g}],"
+                                      f" got {raw[k]!r}")
+    universes = Universes(**values)
     return GFSController(g, universes)
