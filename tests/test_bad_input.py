@@ -565,3 +565,29 @@ def test_training_inputs_are_checked_before_the_run_is_recorded(write_scenario, 
     _one_line(capsys, train_cli.main(["--scenarios", str(good), "--physics", "kinematic",
                                       "--penalty", "energy_per_kj=1", "--out",
                                       str(tmp_path / "energy")]), "energy_per_kj", "mujoco")
+
+
+def test_a_model_mujoco_refuses_is_one_line(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001
+    flat_doc["object"] = {"clearance_m": 1e-9}  # the struts collapse to a point
+    path = write_scenario(flat_doc)
+    _one_line(capsys, evaluate_cli.main(["--scenario", str(path), "--controller", "apf",
+                                         "--no-figures", "--out", str(tmp_path / "e")]),
+              "MuJoCo cannot build this scenario's model", path.name)
+    _one_line(capsys, train_cli.main(["--scenarios", str(path), "--population", "4",
+                                      "--generations", "0", "--out", str(tmp_path / "t")]),
+              "MuJoCo cannot build")
+    assert not (tmp_path / "t" / "run.json").exists()
+
+
+def test_unstable_physics_prints_nothing(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """MuJoCo's instability warnings end the episode as "physics"; they are not printed and
+    no MUJOCO_LOG.TXT is written."""
+    flat_doc["simulation"] = {"gravity_mps2": 1e300}
+    flat_doc["limits"]["max_time_s"] = 2
+    run = subprocess.run([sys.executable, "-m", "testbed.evaluate", "--scenario",
+                          str(write_scenario(flat_doc)), "--controller", "apf", "--no-figures",
+                          "--out", str(tmp_path / "e")], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and run.stderr == "", run.stderr[-2000:]
+    assert json.loads((tmp_path / "e" / "metrics.json").read_text())["reason"] == "physics"
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from testbed.controller import APFController
+from testbed.controllers import load_controller
 from testbed.episode import StallRule, run_episode, run_episodes
 from testbed.genome import initial_population
 from testbed.gfs import GFSController
@@ -218,3 +219,24 @@ def test_episode_dataclass_replace_keeps_reason(flat_world) -> None:  # noqa: AN
     r = run_episode(flat_world, FixedCommands(np.zeros((4, 2))), "kinematic",
                     stall=StallRule(window_s=1.0))
     assert dataclasses.replace(r, scenario="x").reason == "stalled"
+
+
+def test_a_broken_simulation_ends_as_physics_at_its_last_valid_state(write_scenario,  # noqa: ANN001
+                                                                     flat_doc) -> None:
+    """A servo so stiff that MuJoCo throws the team kilometres in one control period: the
+    episode ends as "physics", and its history and metrics stop at the last sound state."""
+    flat_doc["robot"] = {"kv": 1e9, "max_force_n": 1e9, "max_speed_mps": 1000.0}
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    result = run_episode(world, load_controller(None)[0], "mujoco")  # the shipped GFS
+    assert result.reason == "physics"
+    start = world.scenario.team.initial
+    assert np.abs(result.robot_pos[-1, :, :2] - start).max() < 1.0  # not kilometres away
+    m = episode_metrics(result, world)
+    assert m["path_length_total_m"] < 4.0
+
+
+def test_attitude_of_a_zero_quaternion_is_nan() -> None:
+    from testbed.rotations import quat_to_rpy
+
+    rpy = quat_to_rpy(np.array([[1.0, 0, 0, 0], [0.0, 0, 0, 0], [np.nan, 0, 0, 1]]))
+    assert np.allclose(rpy[0], 0.0) and np.isnan(rpy[1:]).all()

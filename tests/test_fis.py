@@ -418,6 +418,9 @@ def _replace(old: str, new: str) -> str:
         (_replace("Name='food'", "Name=food"), "quoted string"),
         (_replace("NumRules=3", "NumRules=three"), "must be an integer"),
         (_replace("[Output1]", "[Output1]\n[Output1]"), "duplicate section"),
+        (_replace("NumInputs=2", "NumInputs=300000000"), "must be 1 to 10,000"),
+        (_replace("NumRules=3", "NumRules=1_0"), "must be an integer"),
+        (_replace("NumRules=3", "NumRules=\u0663"), "must be an integer"),  # Arabic-Indic 3
     ],
 )
 def test_malformed_matlab_text_raises(text, message):

@@ -95,6 +95,9 @@ class EpisodeResult:
         }
 
 
+RUNAWAY_SPEED_FACTOR = 10.0  # a robot faster than this times its speed cap is a physics failure
+
+
 def _static_targets(worlds: Sequence[World]) -> np.ndarray:
     return np.stack([w.scenario.team.target for w in worlds])
 
@@ -109,7 +112,10 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     which), but computes each robot's command from its own observation row, so the teams
     stay decentralized.
 
-    Termination, checked at every control step in this order: physics failure, a robot off
+    Termination, checked at every control step in this order: physics failure (a MuJoCo
+    warning, a non-finite state, or a robot faster than RUNAWAY_SPEED_FACTOR times its speed
+    cap or moving that far in one control period; the history then keeps the last valid
+    state), a robot off
     the map, a robot within the collision threshold of an obstacle cell's centre or on such
     a cell, every robot within
     tolerance of its target (success), the stall rule, the time limit. The loop has a step
@@ -173,7 +179,18 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         tgt = goals if targets is None else targets(t, state)
         # only the running episodes are observed (the rows of the others are never read)
         obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live)
+        # a state no healthy simulation reaches: a robot far faster than any command
+        speed = np.hypot(state.robot_vel[..., 0], state.robot_vel[..., 1])
+        fast = RUNAWAY_SPEED_FACTOR * vmax[:, None]
+        broken = state.failed | (speed > fast).any(axis=1)
+        if k > 0:  # or a jump no such speed covers in one control period
+            jump = state.robot_pos[..., :2] - hist_pos[k - 1, ..., :2]
+            broken |= (np.hypot(jump[..., 0], jump[..., 1]) > fast * dt).any(axis=1)
         hist_pos[k], hist_box[k], hist_quat[k] = state.robot_pos, state.box_pos, state.box_quat
+        if k > 0 and (broken & active).any():  # keep the last valid state, not MuJoCo's reset
+            bad = broken & active
+            for h in (hist_pos, hist_box, hist_quat):
+                h[k, bad] = h[k - 1, bad]
         hist_dobs[k, live], hist_energy[k] = obs.obstacle_distance, state.energy_j
         collided = np.zeros(b_n, dtype=bool)
         # within the threshold of an obstacle cell's centre, or on the cell itself (which
@@ -186,13 +203,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
                      & (off[..., 1] <= half_cell[live, 1, None]))
         collided[live] = near.any(axis=1)
         # success is judged against each robot's own final target, whatever it steers to
-        gap = state.robot_pos[..., :2] - goals
+        gap = hist_pos[k, ..., :2] - goals
         err = np.hypot(gap[..., 0], gap[..., 1])
         hist_dtgt[k] = err
         xy = state.robot_pos[..., :2]
         on_map = ((xy >= 0.0) & (xy <= extent[:, None, :])).all(axis=(1, 2))
         checks = (
-            ("physics", state.failed),
+            ("physics", broken),
             ("out_of_map", ~on_map),
             ("collision", collided),
             ("success", (err <= tol[:, None]).all(axis=1)),

@@ -272,14 +272,16 @@ def _string(section: str, values: dict[str, str], key: str) -> str:
     return value[1:-1]
 
 
+FIS_MAX_COUNT = 10_000  # most inputs, outputs, terms or rules a .fis file may declare
+
+
 def _count(section: str, values: dict[str, str], key: str) -> int:
-    value = _get(section, values, key)
-    try:
-        n = int(value)
-    except ValueError:
-        raise FISFileError(f"[{section}]: {key} must be an integer, got {value!r}") from None
-    if n < 1:
-        raise FISFileError(f"[{section}]: {key} must be positive, got {n}")
+    value = _get(section, values, key).strip()
+    if not (value.isascii() and value.isdigit()):  # int() would also take "1_0" and other digits
+        raise FISFileError(f"[{section}]: {key} must be an integer, got {value!r}")
+    n = int(value)
+    if not 1 <= n <= FIS_MAX_COUNT:
+        raise FISFileError(f"[{section}]: {key} must be 1 to {FIS_MAX_COUNT:,}, got {n}")
     return n
 
 

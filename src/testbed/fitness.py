@@ -129,7 +129,11 @@ class TrainingObjective:
         Raises:
             TestbedError: For a scenario that does not build (naming its file).
         """
-        return _worlds(self.scenarios)
+        worlds = _worlds(self.scenarios)
+        if self.physics == "mujoco":
+            for w in worlds:
+                w.model  # noqa: B018 - compiled once, here, so that a refusal comes first
+        return worlds
 
     def episodes(self, genomes: np.ndarray) -> tuple[list[World], list[EpisodeResult]]:
         """Run every genome on every scenario; results are genome-major.

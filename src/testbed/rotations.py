@@ -42,11 +42,15 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     """(..., 4) quaternions -> (..., 3) roll, pitch, yaw in [rad] of the 3-2-1 (z-y-x) sequence.
 
     The body is turned first by yaw about z, then pitch about the new y, then roll about the
-    newest x (intrinsic ZYX), as in the paper.
+    newest x (intrinsic ZYX), as in the paper. A zero or non-finite quaternion gives NaN.
     """
     flat = quat.reshape(-1, 4)
-    yaw_pitch_roll = Rotation.from_quat(flat, scalar_first=True).as_euler("ZYX")
-    return yaw_pitch_roll[:, ::-1].reshape(*quat.shape[:-1], 3)
+    norm = np.linalg.norm(flat, axis=1)
+    ok = np.isfinite(norm) & (norm > 1e-12)  # a broken simulation's state has no attitude: NaN
+    out = np.full((flat.shape[0], 3), np.nan)
+    if ok.any():
+        out[ok] = Rotation.from_quat(flat[ok], scalar_first=True).as_euler("ZYX")[:, ::-1]
+    return out.reshape(*quat.shape[:-1], 3)
 
 
 def yaw_quat(yaw: np.ndarray) -> np.ndarray:

@@ -291,9 +291,10 @@ class NearestObstacleBatch:
             maps: Optional (B,) map indices (e.g. the episodes still running).
         """
         m = self._pick(maps)
-        # clip (np.minimum/np.maximum: the same values without np.clip's Python wrapper)
-        fx = np.minimum(np.maximum(xy[..., 0] / m.dx, 0.0), m.last_col)
-        fy = np.minimum(np.maximum(xy[..., 1] / m.dy, 0.0), m.last_row)
+        # clip (np.fmin/np.fmax: the same values without np.clip's Python wrapper, and a NaN
+        # position, from a broken simulation, looks up cell 0 instead of an invalid index)
+        fx = np.fmin(np.fmax(xy[..., 0] / m.dx, 0.0), m.last_col)
+        fy = np.fmin(np.fmax(xy[..., 1] / m.dy, 0.0), m.last_row)
         c0 = fx.astype(np.intp)
         r0 = fy.astype(np.intp)
         c1 = np.minimum(c0 + 1, m.last_col)

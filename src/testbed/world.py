@@ -236,8 +236,18 @@ class World:
 
     @cached_property
     def model(self) -> mujoco.MjModel:
-        """The compiled MuJoCo model."""
-        return self.spec.compile()
+        """The compiled MuJoCo model.
+
+        Raises:
+            ScenarioError: If MuJoCo refuses the scene (sizes or masses it cannot simulate).
+        """
+        try:
+            return self.spec.compile()
+        except ValueError as exc:
+            where = self.scenario.path.name if self.scenario.path else self.scenario.name
+            reason = " ".join(str(exc).split())
+            raise ScenarioError(f"{where}: MuJoCo cannot build this scenario's model "
+                                f"({reason})") from None
 
     @cached_property
     def ids(self) -> WorldIds:

@@ -20,6 +20,15 @@ STEP_TIMER = {"seconds": 0.0, "calls": 0}  # wall time spent inside mj_step, for
 _SPARE: weakref.WeakKeyDictionary[World, list[mujoco.MjData]] = weakref.WeakKeyDictionary()
 
 
+def _quiet_warning(message: str) -> None:
+    """MuJoCo's warnings are counted in ``MjData.warning`` and end the episode as "physics";
+    its default handler would also print each one and write MUJOCO_LOG.TXT."""
+
+
+if mujoco.get_mju_user_warning() is None:  # keep a handler the user installed
+    mujoco.set_mju_user_warning(_quiet_warning)
+
+
 def _take_data(world: World) -> mujoco.MjData:
     spare = _SPARE.get(world)
     return spare.pop() if spare else mujoco.MjData(world.model)
