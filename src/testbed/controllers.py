@@ -80,3 +80,11 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
         raise ControllerFileError(f"{path}: not a controller file (JSON nested too deeply)"
                                   ) from None
     return controller_from_dict(data, str(path)), str(path)
+
+
+def with_baseline(controller: Controller) -> list[tuple[str, Controller]]:
+    """The runs of a comparison: ("trained", the controller) and ("apf", the APF baseline), or
+    the baseline alone when it is the controller asked for (so that it is not shown twice)."""
+    baseline = APFController()
+    return [("apf", baseline)] if controller == baseline else [("trained", controller),
+                                                               ("apf", baseline)]

@@ -187,8 +187,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
             jump = state.robot_pos[..., :2] - hist_pos[k - 1, ..., :2]
             broken |= (np.hypot(jump[..., 0], jump[..., 1]) > fast * dt).any(axis=1)
         hist_pos[k], hist_box[k], hist_quat[k] = state.robot_pos, state.box_pos, state.box_quat
-        if k > 0 and (broken & active).any():  # keep the last valid state, not MuJoCo's reset
-            bad = broken & active
+        bad = broken & active
+        if k > 0 and bad.any():  # keep the last valid state, not MuJoCo's reset
             for h in (hist_pos, hist_box, hist_quat):
                 h[k, bad] = h[k - 1, bad]
         hist_dobs[k, live], hist_energy[k] = obs.obstacle_distance, state.energy_j

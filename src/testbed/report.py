@@ -12,8 +12,7 @@ from typing import Any
 import numpy as np
 
 from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
-from testbed.controller import APFController
-from testbed.controllers import load_controller
+from testbed.controllers import load_controller, with_baseline
 from testbed.episode import run_episode
 from testbed.evaluate import _json_safe, default_scenarios
 from testbed.figures import episode_figures, terrain_figure
@@ -103,10 +102,7 @@ def write_report(controller_arg: str | None, out: Path,
     prepare_out_dir(out)
     rows, all_metrics, seen_terrain, notes = [], {}, {}, []
     folders = output_names([w.scenario.name for w in worlds])
-    # the controller and the baseline; the baseline once if it is the controller asked for
-    runs: list[tuple[str, Any]] = [("apf", APFController())]
-    if controller != APFController():
-        runs.insert(0, ("trained", controller))
+    runs = with_baseline(controller)
     for path, world, folder in zip(paths, worlds, folders, strict=True):
         name = world.scenario.name
         key = repr(world.scenario.terrain)

@@ -12,8 +12,7 @@ import numpy as np
 from scipy.stats import binomtest
 
 from testbed.cli import ArgParser, int_at_least, path_arg, prepare_out_dir, run_cli
-from testbed.controller import APFController
-from testbed.controllers import load_controller
+from testbed.controllers import load_controller, with_baseline
 from testbed.episode import run_episodes
 from testbed.errors import TestbedError
 from testbed.evaluate import _json_safe
@@ -67,10 +66,7 @@ def sweep(controller_arg: str | None, n_maps: int, seed: int, physics: str, out:
     controller, source = load_controller(controller_arg)
     prepare_out_dir(out)  # before the episodes, so a bad --out costs nothing
     maps = [generate(seed + i, spec) for i in range(n_maps)]
-    # the controller and the baseline; the baseline once if it is the controller asked for
-    runs: list[tuple[str, Any]] = [("apf", APFController())]
-    if controller != APFController():
-        runs.insert(0, ("trained", controller))
+    runs = with_baseline(controller)
     rows: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in runs}
     for label, ctrl in runs:
         for b0 in range(0, n_maps, _BATCH):
