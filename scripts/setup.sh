@@ -1,29 +1,35 @@
 #!/usr/bin/env bash
-# One-time set-up on a fresh Debian machine: system libraries for headless rendering, a
-# virtual environment in .venv, and the package with its test and Ray extras.
-# Safe to run again: it skips what is already there.
+# One-time set-up on a fresh Debian machine: system libraries for headless rendering and the
+# fuzzylite CLI (the .fis cross-check), a virtual environment in .venv with the exact versions
+# of requirements.lock, and the package itself (editable).
+# Safe to run again: it skips what is already there, and reinstalls when the lock changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-DEB_PACKAGES=(libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri libosmesa6)
+DEB_PACKAGES=(libegl1 libegl-mesa0 libgbm1 libgl1-mesa-dri libosmesa6 fuzzylite)
 missing=()
 for p in "${DEB_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if ((${#missing[@]})); then
-  if [[ $(id -u) -eq 0 ]]; then
-    apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
-  else
-    sudo apt-get update -qq
-    sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
-  fi
+  SUDO=()
+  [[ $(id -u) -eq 0 ]] || SUDO=(sudo)
+  "${SUDO[@]}" apt-get update -qq
+  "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive \
+    apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
 PYTHON=${PYTHON:-python3}
 if [[ ! -x .venv/bin/python ]]; then
   "$PYTHON" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[test,ray]"
-echo "set-up done: .venv ready"
+# the lock is made for CPython 3.11 on x86-64 Linux (see README: "Versions")
+stamp=.venv/.requirements.lock.sha256
+want=$(sha256sum requirements.lock | cut -d' ' -f1)
+if [[ ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
+  .venv/bin/python -m pip install -q --disable-pip-version-check --require-hashes \
+    -r requirements.lock
+  echo "$want" > "$stamp"
+fi
+.venv/bin/python -m pip install -q --disable-pip-version-check --no-deps -e .
+echo "set-up done: .venv ready (versions from requirements.lock)"

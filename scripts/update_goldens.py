@@ -1,34 +1,144 @@
-"""Record the shipped controller's final positions on the paper's scenarios (MuJoCo).
+"""Record the shipped controller's golden episodes on the paper's scenarios (MuJoCo).
 
-Run after shipping a new controller: ``python scripts/update_goldens.py``. It writes
-tests/golden/final_positions.json, which tests/test_regression.py checks against.
+Run after shipping a new controller or moving the lock: ``python scripts/update_goldens.py``
+(about a minute). It writes tests/golden/episodes.json, which tests/test_regression.py
+checks against: each scenario's early and final record, the spread of 16 episodes whose start
+pose moved by 1e-9, the tolerances made from it (testbed.regression), the package versions,
+and, where this CPU has AVX-512, how far the same episodes land with NumPy's AVX-512 kernels
+switched off (as on a machine without them) against those tolerances.
+
+``--check`` prints the deviations of this machine's episodes from the stored goldens instead
+of writing anything (exit status 1 if some value is outside its tolerance).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 from testbed.controllers import default_controller_path, load_controller
-from testbed.evaluate import default_scenarios
-from testbed.regression import file_sha256, final_state
+from testbed.episode import run_episode
+from testbed.evaluate import DEFAULT_SCENARIOS, scenarios_dir
+from testbed.regression import (
+    EARLY_MARGIN,
+    FINAL_MARGIN,
+    N_PERTURBED,
+    PERTURBATION_M,
+    compare_early,
+    compare_final,
+    file_sha256,
+    golden,
+    headroom,
+    load_goldens,
+    package_versions,
+    record,
+    with_version_note,
+)
+from testbed.scenario import load_scenario
+from testbed.world import build_world
 
-OUT = Path(__file__).resolve().parents[1] / "tests" / "golden" / "final_positions.json"
+OUT = Path(__file__).resolve().parents[1] / "tests" / "golden" / "episodes.json"
+NO_AVX512 = {"NPY_DISABLE_CPU_FEATURES": "X86_V4"}  # NumPy's AVX-512 kernels off
 
 
-def main() -> None:
+def _records() -> dict:
+    """This process's record of every scenario's episode."""
+    controller, _ = load_controller(None)
+    out = {}
+    for name in DEFAULT_SCENARIOS:
+        world = build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
+        out[name] = record(run_episode(world, controller, "mujoco"), world)
+    return out
+
+
+def _problems(records: dict, goldens: dict) -> list[str]:
+    out = []
+    for name, rec in records.items():
+        gold = goldens["scenarios"][name]
+        out += compare_early(rec["early"], gold, name) + compare_final(rec["final"], gold, name)
+    return out
+
+
+def _headroom(records: dict, goldens: dict) -> dict:
+    """Each scenario's largest deviation / tolerance, early and final (1 is the limit)."""
+    return {name: headroom(rec, goldens["scenarios"][name]) for name, rec in records.items()}
+
+
+def _records_elsewhere(env: dict[str, str]) -> dict | None:
+    """The records of a subprocess with the given environment (None if it cannot run)."""
+    cmd = [sys.executable, __file__, "--records"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **env})
+    if proc.returncode != 0:
+        print(proc.stderr.strip().splitlines()[-1:], file=sys.stderr)
+        return None
+    return json.loads(proc.stdout)
+
+
+def _has_avx512() -> bool:
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    return bool(__cpu_features__.get("AVX512_SKX"))
+
+
+def write() -> None:
     """Write the golden file."""
     path = default_controller_path()
     if path is None:
         raise SystemExit("no trained controller in models/")
     controller, _ = load_controller(str(path))
-    doc = {"controller_sha256": file_sha256(path),
-           "scenarios": {p.stem: final_state(p, controller) for p in default_scenarios()}}
+    doc = {
+        "controller_sha256": file_sha256(path),
+        "versions": package_versions(),
+        "how": {"perturbation_m_rad": PERTURBATION_M, "perturbed_runs": N_PERTURBED,
+                "early_margin": EARLY_MARGIN, "final_margin": FINAL_MARGIN,
+                "made_by": "python scripts/update_goldens.py"},
+        "scenarios": {},
+    }
+    for name in DEFAULT_SCENARIOS:
+        world = build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
+        doc["scenarios"][name] = golden(world, controller)
+        g = doc["scenarios"][name]
+        ends = "; ".join(
+            f"{k} x{v['count']}" + ("" if v["spread"] is None else
+                                   f" (final positions within {v['spread']['final_position_m']:.3f}"
+                                   f" m, centre {v['spread']['end_centre_m']:.3f} m)")
+            for k, v in g["outcomes"].items())
+        print(f"{name}: {g['final']['reason']} at {g['final']['time_s']:.1f} s; early spread "
+              + ", ".join(f"{t} s {v:.2g} m" for t, v in g["spread"]["early"]["robot_pos_m"]
+                          .items()) + f"; ends: {ends}", flush=True)
+    if _has_avx512():
+        other = _records_elsewhere(NO_AVX512)
+        if other is not None:
+            doc["check_without_avx512"] = {
+                "env": NO_AVX512, "deviation_over_tolerance": _headroom(other, doc),
+                "problems": _problems(other, doc)}
+            print("without AVX-512:", json.dumps(doc["check_without_avx512"], indent=1))
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(doc, indent=2) + "\n")
-    for name, s in doc["scenarios"].items():
-        print(name, s["reason"], s["time_s"], [round(e, 3) for e in s["final_error_m"]])
+    OUT.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {OUT}")
+
+
+def main() -> None:
+    """Entry point."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--check", action="store_true", help="compare with the stored goldens")
+    p.add_argument("--records", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.records:
+        json.dump(_records(), sys.stdout)
+        return
+    if args.check:
+        goldens = load_goldens(OUT)
+        records = _records()
+        print(json.dumps(_headroom(records, goldens), indent=1))
+        problems = with_version_note(_problems(records, goldens), goldens)
+        print("\n".join(problems) or "all within tolerance")
+        raise SystemExit(1 if problems else 0)
+    write()
 
 
 if __name__ == "__main__":

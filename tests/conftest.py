@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO / "scenarios"
 SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
 PAPER_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
-MOLA_DEM = REPO.parent / "shared" / "data" / "dem" / "MOLA_R_KOROLEV_TIGHTEST.tif"
+MOLA_DEM = REPO / "tests" / "data" / "MOLA_R_KOROLEV_TIGHTEST.tif"  # tests/data/README.md
 
 FLAT: dict[str, Any] = {
     "name": "flat",

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from testbed import evaluate as evaluate_cli
 from testbed import map as map_cli
@@ -96,3 +97,46 @@ def test_module_entry_point_exit_status(tmp_path: Path) -> None:
 def test_world_from_cli_scenario_matches(write_scenario, flat_doc) -> None:  # noqa: ANN001
     world = build_world(load_scenario(write_scenario(flat_doc)))
     assert world.tmap.traversable.all()
+
+
+def test_map_cli_analyses_a_terrain_without_a_team(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001, E501
+    """A map being prepared has no [team] (nor [limits]) yet: its traversability map is what
+    a user needs to choose start and target cells."""
+    del flat_doc["team"], flat_doc["limits"]
+    flat_doc["terrain"]["features"] = [
+        {"shape": "disc", "center": [20.0, 8.0], "radius": 2.0, "height_m": 2.0}]
+    out = tmp_path / "map"
+    assert map_cli.main([str(write_scenario(flat_doc)), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "no [team]" in printed and "grid: 61 rows x 61 columns, dx 0.5 m, dy 0.5 m" in printed
+    assert not (out / "scene.xml").exists()
+    trav = np.load(out / "traversable.npy")
+    assert trav.shape == (61, 61) and not trav[16, 45] and trav[0, 0]
+    flat_doc["teem"] = {}  # an unknown section is still an error
+    assert map_cli.main([str(write_scenario(flat_doc)), "--out", str(out)]) == 2
+    assert "unknown key 'teem'" in capsys.readouterr().err
+
+
+def test_map_cli_writes_the_grid_of_a_dem(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001
+    """The MOLA crop has non-square cells (about 141 m x 463 m) and a window counted from the
+    raster's top row: grid.json says dx, dy, and where cell [0, 0] is in the CRS."""
+    from conftest import MOLA_DEM
+
+    doc = {"name": "mola", "terrain": {"source": "dem", "path": str(MOLA_DEM),
+                                       "window": [150, 200, 120, 120]},
+           "traversability": {"patch_half_width": 2, "max_slope_deg": 3.0}}
+    out = tmp_path / "map"
+    assert map_cli.main([str(write_scenario(doc)), "--out", str(out)]) == 0
+    grid = json.loads((out / "grid.json").read_text())
+    assert grid["shape"] == [120, 120]
+    assert 135 < grid["dx_m"] < 146 and 460 < grid["dy_m"] < 466
+    crs = grid["crs"]
+    assert "Mars_2000" in crs["crs"] and crs["units"] == "degree"
+    assert crs["window"] == [150, 200, 120, 120] and crs["raster_size"] == [400, 518]
+    # cell [0, 0] is the window's bottom-left pixel: column 150, raster row 200 + 120 - 1
+    import rasterio
+
+    with rasterio.open(MOLA_DEM) as ds:
+        lon, lat = ds.transform * (150 + 0.5, 200 + 120 - 1 + 0.5)  # pixel centre
+    assert crs["origin"] == pytest.approx([lon, lat], abs=1e-9)
+    assert "dx 140.5" in capsys.readouterr().out

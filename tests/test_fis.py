@@ -1,5 +1,6 @@
 """Tests for the exact Mamdani evaluator and its skfuzzy / MATLAB / dict exports."""
 
+import dataclasses
 import json
 import warnings
 
@@ -321,19 +322,54 @@ def _assert_same_fis(a: MamdaniFIS, b: MamdaniFIS, outputs_equal: bool = True) -
         np.testing.assert_array_equal(got, expected)
 
 
+def _shoulder_feet(fis: MamdaniFIS) -> np.ndarray:
+    """(n_inputs, n_terms, 3) bool: the outer feet of the input terms that peak at an end of
+    their range (written as trapmf shoulders, read back at a canonical place)."""
+    mask = np.zeros(fis.params.input_mfs.shape[1:], dtype=bool)
+    for i, var in enumerate(fis.structure.inputs):
+        mfs = fis.params.input_mfs[0, i]
+        mask[i, :, 0] = [triangle(var.lo, abc) == 1.0 for abc in mfs]
+        mask[i, :, 2] = [triangle(var.hi, abc) == 1.0 for abc in mfs]
+    return mask
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_matlab_round_trip_is_exact(seed):
     rng = np.random.default_rng(seed)
     fis = random_fis(rng, *_SHAPES[seed])
     text = to_matlab_fis(fis, "controller")
     back = parse_matlab_fis(text)
-    _assert_same_fis(fis, back, outputs_equal=False)
+    feet = _shoulder_feet(fis)
+    assert feet.any() == _SHAPES[seed][-1]  # the shoulder FISs have some
+    trimmed = MamdaniFIS(fis.structure, dataclasses.replace(
+        fis.params, input_mfs=np.where(feet, back.params.input_mfs, fis.params.input_mfs)))
+    _assert_same_fis(trimmed, back, outputs_equal=False)
     # output Range is widened to the full triangles; a second round trip is the identity
     for var, mfs in zip(back.structure.outputs, fis.params.output_mfs[0], strict=True):
         assert var.lo == min(0.0, mfs[:, 0].min()) and var.hi == max(1.0, mfs[:, 2].max())
     assert to_matlab_fis(back, "controller") == text
-    x = rng.uniform(-1.0, 1.0, (20, fis.structure.n_inputs))
+    x = rng.uniform(-3.0, 3.0, (40, fis.structure.n_inputs))  # inside and beyond [-1, 1]
     np.testing.assert_array_equal(back.evaluate(x), fis.evaluate(x))
+
+
+def test_shoulders_are_written_only_where_a_term_peaks_at_the_range_end():
+    """A term that is 1 at an end of the range becomes a trapmf plateau reaching far beyond
+    it (MATLAB and fuzzylite do not clip inputs); the others stay trimf."""
+    fis = random_fis(np.random.default_rng(5), 1, 3, 1, 2, shoulders=True)
+    lines = [ln for ln in to_matlab_fis(fis, "f").splitlines() if ln.startswith("MF")][:3]
+    assert "'trapmf',[-4000001.0 -2000001.0 -1.0 " in lines[0]
+    assert "'trimf'" in lines[1]
+    assert lines[2].endswith(" 1.0 2000001.0 4000001.0]") and "'trapmf'" in lines[2]
+
+
+@pytest.mark.parametrize(("mf", "message"), [
+    ("'trapmf',[0 0 2 5]", "not a shoulder beyond the range"),  # a plateau inside
+    ("'trapmf',[-5 -2 1 5]", "not a shoulder beyond the range"),
+    ("'trapmf',[0 5 3 9]", "a <= b <= c <= d"),
+])
+def test_other_trapezoids_are_refused(mf, message):
+    with pytest.raises(FISFileError, match=message):
+        parse_matlab_fis(_MATLAB_TEXT.replace("'trimf',[0 0 5]", mf))
 
 
 _MATLAB_TEXT = """[System]

@@ -48,6 +48,10 @@ def test_render_frames_headless(write_scenario, flat_doc, tmp_path, camera) -> N
     diffs = [np.abs(frames[k + 1].astype(int) - frames[k].astype(int)).mean()
              for k in range(len(frames) - 1)]
     assert sum(d > 0 for d in diffs) >= len(diffs) // 2
+    scene = frames[0][48:-48].max(axis=-1)  # between the overlay's text at top and bottom
+    assert (scene < 12).mean() < 0.005  # sky and a plain beyond the map's edge, no black void
+    corner = frames[0][:30, :120].max(axis=-1)
+    assert (corner > 230).mean() > 0.02  # the white text of the time overlay
 
 
 def test_render_replays_history(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
@@ -146,3 +150,47 @@ def test_odd_video_sizes_and_huge_rates_are_refused(write_scenario, flat_doc, tm
     with pytest.raises(TestbedError, match="even|--fps"):
         render_video(write_scenario(flat_doc), tmp_path / "x.mp4", fps=fps, width=width,
                      height=height)
+
+
+def _in_view(cam, point: np.ndarray, fovy_deg: float, aspect: float) -> bool:  # noqa: ANN001
+    """Whether a point is inside the picture of a MuJoCo free camera (its own projection)."""
+    az, el = np.radians(cam.azimuth), np.radians(cam.elevation)
+    forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    eye = np.asarray(cam.lookat) - cam.distance * forward
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    v = point - eye
+    depth = v @ forward
+    t = np.tan(np.radians(fovy_deg) / 2)
+    return bool(depth > 0 and abs(v @ right) <= depth * t * aspect and abs(v @ up) <= depth * t)
+
+
+def test_the_chase_camera_keeps_the_team_and_its_targets_in_view() -> None:
+    """A history that drives 80 m and turns: in every frame the team's centre and every
+    target are inside the picture."""
+    import mujoco
+
+    from testbed.video import CameraPath
+
+    model = mujoco.MjModel.from_xml_string("<mujoco/>")
+    s = np.linspace(0.0, 1.0, 400)
+    centre = np.stack([10 + 70 * s, 10 + 40 * np.sin(2 * s)], axis=1)
+    pos = np.zeros((s.size, 4, 3))
+    pos[..., :2] = centre[:, None, :] + [[-1, 1], [1, 1], [1, -1], [-1, -1]]
+    goals = np.array([[79.0, 41.0], [81.0, 41.0], [81.0, 39.0], [79.0, 39.0]])
+    hist = {"robot_pos": pos}
+    for kind in ("chase", "top"):
+        view = CameraPath(kind, model, hist, goals, 16 / 9)
+        cam = mujoco.MjvCamera()
+        for k in range(s.size):
+            view.update(cam, centre[k], 0.0)
+            for p in (np.append(centre[k], 0.0), *np.c_[goals, np.zeros(4)]):
+                assert _in_view(cam, p, model.vis.global_.fovy, 16 / 9), (kind, k, p)
+
+
+def test_scale_bar_lengths() -> None:
+    from testbed.video import _nice_length
+
+    assert [_nice_length(x) for x in (0.7, 1.0, 3.3, 7.0, 19.0, 240.0)] == [
+        0.5, 1.0, 2.0, 5.0, 10.0, 200.0]

@@ -157,6 +157,26 @@ def test_scene_xml_round_trip(write_scenario, flat_doc, tmp_path) -> None:  # no
     assert loaded.body("box").id == world.model.body("box").id
 
 
+def test_scene_xml_opens_at_the_start_pose(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """`python -m mujoco.viewer --mjcf=scene.xml` shows the team at its start, resting on the
+    terrain, not at the map corner: the bodies hold the start pose (the keyframe too)."""
+    flat_doc["terrain"]["base"] = {"kind": "fbm", "seed": 3, "hurst": 0.8, "relief_m": 0.3}
+    flat_doc["team"] = {"initial": [[9.0, 11.0], [11.0, 11.0], [11.0, 9.0], [9.0, 9.0]],
+                        "target": [[21, 21], [21, 19], [19, 19], [19, 21]]}
+    world = _flat_world(write_scenario, flat_doc)
+    model = mujoco.MjModel.from_xml_path(str(world.to_xml(tmp_path / "scene")))
+    data = mujoco.MjData(model)  # qpos0: what a viewer shows first
+    mujoco.mj_forward(model, data)
+    box = model.joint("box_joint").qposadr[0]
+    np.testing.assert_allclose(data.qpos[box:box + 7], world.spawn_qpos(), atol=1e-5)
+    np.testing.assert_allclose(model.key("home").qpos[box:box + 7], world.spawn_qpos(), atol=1e-5)
+    feet = np.array([data.xpos[model.body(f"robot{i}_base").id] for i in range(4)])
+    np.testing.assert_allclose(feet[:, :2], world.start_positions(), atol=1e-4)
+    ground = world.elevation.height_at(feet[:, :2])
+    gap = feet[:, 2] - world.scenario.robot.radius_m - ground
+    assert (gap > -0.01).all() and (gap < 0.3).all()  # on the ground (level, over 0.3 m of relief)
+
+
 def test_other_team_sizes(write_scenario, flat_doc) -> None:  # noqa: ANN001
     """Nothing assumes four robots: three robots on three corners of a 3 x 2 m box."""
     flat_doc["object"] = {"size_m": [3.0, 2.0, 0.3], "mass_kg": 15.0}

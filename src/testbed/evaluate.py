@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from testbed._format import against
 from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
 from testbed.controllers import load_controller
 from testbed.episode import run_episodes
@@ -83,12 +84,13 @@ def evaluate(scenario_paths: list[Path], controller_arg: str | None, physics: st
     return all_metrics
 
 
-def format_row(m: dict[str, Any]) -> str:
-    """One line of results."""
+def format_row(m: dict[str, Any], collision_threshold_m: float, max_tilt_deg: float) -> str:
+    """One line of results (a value beside a limit with enough digits for its verdict)."""
     return (f"{m['scenario']:<12} {end_label(m):<17} time {m['time_s']:6.1f} s  "
             f"path {m['path_length_total_m']:7.2f} m (x{m['path_ratio']:.3f})  "
-            f"min d_o {m['min_obstacle_distance_m']:5.2f} m  "
-            f"roll {m['max_abs_roll_deg']:.2f} pitch {m['max_abs_pitch_deg']:.2f} deg")
+            f"min d_o {against(m['min_obstacle_distance_m'], collision_threshold_m):>5} m  "
+            f"roll {against(m['max_abs_roll_deg'], max_tilt_deg)} "
+            f"pitch {against(m['max_abs_pitch_deg'], max_tilt_deg)} deg")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,9 +108,12 @@ def main(argv: list[str] | None = None) -> int:
 
     def body() -> int:
         paths = args.scenario or default_scenarios()
-        for m in evaluate(paths, args.controller, args.physics, args.out,
-                          figures=not args.no_figures):
-            print(format_row(m))
+        metrics = evaluate(paths, args.controller, args.physics, args.out,
+                           figures=not args.no_figures)
+        for path, m in zip(paths, metrics, strict=True):
+            sc = load_scenario(path)
+            print(format_row(m, sc.limits.collision_threshold_m,
+                             sc.traversability.max_slope_deg))
         print(f"wrote {args.out}")
         return 0
 

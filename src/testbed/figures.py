@@ -37,10 +37,57 @@ def _draw_team(ax, xy: np.ndarray, order: np.ndarray, alpha: float = 1.0,  # noq
             zorder=5)
 
 
-def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
-    """2-D trajectories of every robot on the traversability map (paper Figs. 6a-10a)."""
+_ZOOM_BELOW = 0.5  # frame the team's region when it spans less than this share of the map
+_MARGIN_SHARE = 0.15  # margin around the team's region, as a share of its size [-]
+_MARGIN_MIN_M = 10.0  # and at least this [m] (or 3 cells)
+
+
+def team_region(world: World, xy: np.ndarray) -> tuple[float, float, float, float] | None:
+    """(x0, x1, y0, y1) around where the team drove and its starts and targets, with a
+    margin, when that is much smaller than the map (a DEM window of kilometres); else None."""
     sc = world.scenario
-    fig, ax = plt.subplots(figsize=(7.2, 6.6), constrained_layout=True)
+    pts = np.concatenate([xy.reshape(-1, 2), sc.team.initial, sc.team.target])
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    cell = max(world.tmap.dx, world.tmap.dy)
+    pad = max(_MARGIN_MIN_M, 3 * cell, _MARGIN_SHARE * float((hi - lo).max()))
+    lo, hi = lo - pad, hi + pad
+    extent = np.array(world.elevation.extent)
+    if ((hi - lo) >= _ZOOM_BELOW * extent).all():
+        return None
+    side = float((hi - lo).max())  # a square view, centred on the region ...
+    centre = (lo + hi) / 2
+    half = side / 2  # ... and moved inside the map where it fits
+    edge = -np.array([world.tmap.dx, world.tmap.dy]) / 2
+    for k in range(2):
+        if side <= extent[k] - 2 * edge[k]:
+            centre[k] = np.clip(centre[k], edge[k] + half, extent[k] - edge[k] - half)
+    return (centre[0] - half, centre[0] + half, centre[1] - half, centre[1] + half)
+
+
+def _overview(ax, world: World, region: tuple[float, float, float, float]) -> None:  # noqa: ANN001
+    """The whole map beside the main axes, with the framed region outlined in red."""
+    draw_traversability(ax, world.tmap)
+    x0, x1, y0, y1 = region
+    ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="red", lw=1.5))
+    ax.set_title("whole map (red: the view)", fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
+def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
+    """2-D trajectories of every robot on the traversability map (paper Figs. 6a-10a).
+
+    On a map much larger than where the team drove, the figure frames that region (with a
+    margin) and shows the whole map in an inset.
+    """
+    sc = world.scenario
+    region = team_region(world, result.robot_pos[..., :2])
+    if region is None:
+        fig, ax = plt.subplots(figsize=(7.2, 6.6), constrained_layout=True)
+    else:
+        fig, (ax, whole) = plt.subplots(1, 2, figsize=(10.0, 6.6), constrained_layout=True,
+                                        width_ratios=[3, 1.2])
+        _overview(whole, world, region)
     draw_traversability(ax, world.tmap)
     order = _outline_order(world)
     xy = result.robot_pos[..., :2]
@@ -58,6 +105,9 @@ def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
     ax.plot([], [], color=_HIGHLIGHT, lw=2, label=f"edge robot 1 - robot {world.n_robots}")
     ax.plot([], [], color="0.15", lw=0.8, label=f"object every {_OUTLINE_EVERY_S:g} s")
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    if region is not None:
+        ax.set_xlim(region[0], region[1])
+        ax.set_ylim(region[2], region[3])
     ax.set_title(f"{sc.name}: trajectories ({result.reason}, t = {result.time_s:.1f} s)")
     return _save(fig, path)
 

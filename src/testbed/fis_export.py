@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.fis import FISParams, FISStructure, MamdaniFIS, Variable
+from testbed.fis import FISParams, FISStructure, MamdaniFIS, Variable, triangle
 
 __all__ = [
     "FISFileError",
@@ -166,16 +166,46 @@ def _check_name(name: str) -> str:
     return name
 
 
-def _variable_section(kind: str, idx: int, var: Variable, lo, hi, mfs: np.ndarray) -> list[str]:
+SHOULDER_SPANS = 1e6  # a shoulder's plateau reaches this many ranges beyond the range [-]
+
+
+def _input_terms(var: Variable, mfs: np.ndarray) -> list[tuple[str, list[float]]]:
+    """The .fis MFs of an input's triangles: what the controller evaluates, for every input.
+
+    The controller clips an input into ``[lo, hi]`` first, so a triangle that is 1 at an end of
+    the range (its peak there) stays 1 beyond it: it is written as a ``trapmf`` whose plateau
+    reaches ``SHOULDER_SPANS`` ranges further (MATLAB's ``evalfis`` and fuzzylite evaluate the
+    raw input and would otherwise fall to 0). A triangle that is 0 at an end and ends there or
+    inside is exact as a ``trimf``. Any other triangle (one that is between 0 and 1 at an end,
+    or reaches past it at 0) is written as it is: exact inside the range only. Every
+    controller genome decodes to terms of the first two kinds (`testbed.genome`).
+    """
+    span = var.hi - var.lo
+    far = SHOULDER_SPANS * span
+    out = []
+    for a, b, c in mfs:
+        left = float(triangle(var.lo, (a, b, c))) == 1.0
+        right = float(triangle(var.hi, (a, b, c))) == 1.0
+        if left and b == var.lo:
+            out.append(("trapmf", [var.lo - 2 * far, var.lo - far, var.lo, float(c)]))
+        elif right and b == var.hi:
+            out.append(("trapmf", [float(a), var.hi, var.hi + far, var.hi + 2 * far]))
+        else:
+            out.append(("trimf", [float(a), float(b), float(c)]))
+    return out
+
+
+def _variable_section(kind: str, idx: int, var: Variable, lo, hi,
+                      terms: list[tuple[str, list[float]]]) -> list[str]:
     lines = [
         f"[{kind}{idx}]",
         f"Name='{_check_name(var.name)}'",
         f"Range=[{_num(lo)} {_num(hi)}]",
         f"NumMFs={len(var.terms)}",
     ]
-    for t, term in enumerate(var.terms):
-        abc = " ".join(_num(v) for v in mfs[t])
-        lines.append(f"MF{t + 1}='{_check_name(term)}':'trimf',[{abc}]")
+    for t, (term, (shape, params)) in enumerate(zip(var.terms, terms, strict=True)):
+        lines.append(f"MF{t + 1}='{_check_name(term)}':'{shape}',"
+                     f"[{' '.join(_num(v) for v in params)}]")
     return [*lines, ""]
 
 
@@ -183,7 +213,10 @@ def to_matlab_fis(fis: MamdaniFIS, name: str) -> str:
     """Write MATLAB Fuzzy Logic Toolbox classic ``.fis`` text.
 
     Numbers use the shortest exact repr, so :func:`parse_matlab_fis` round-trips the arrays
-    exactly.
+    exactly (but the outer foot of a shoulder term, which no clipped input reaches; see
+    `_input_terms`). Input terms at the ends of their range are written as shoulders, so that
+    MATLAB and fuzzylite, which do not clip inputs, compute what this package computes for
+    inputs beyond the range too.
 
     Args:
         fis: The FIS.
@@ -209,14 +242,15 @@ def to_matlab_fis(fis: MamdaniFIS, name: str) -> str:
         "",
     ]
     for i, var in enumerate(st.inputs):
-        lines += _variable_section("Input", i + 1, var, var.lo, var.hi, p.input_mfs[0, i])
+        lines += _variable_section("Input", i + 1, var, var.lo, var.hi,
+                                   _input_terms(var, p.input_mfs[0, i]))
     for o, var in enumerate(st.outputs):
         # MATLAB truncates output MFs at Range; we do not. Widening Range to cover the full
         # triangles makes MATLAB aggregate (and defuzzify) the same membership function.
         lo, hi = _output_span(p.output_mfs[0, o])
-        lines += _variable_section(
-            "Output", o + 1, var, min(var.lo, lo), max(var.hi, hi), p.output_mfs[0, o]
-        )
+        terms = [("trimf", [float(v) for v in abc]) for abc in p.output_mfs[0, o]]
+        lines += _variable_section("Output", o + 1, var, min(var.lo, lo), max(var.hi, hi),
+                                   terms)
     lines.append("[Rules]")
     for r in range(st.n_rules):
         ante = " ".join(str(t + 1) for t in st.antecedents[r])
@@ -307,10 +341,17 @@ def _parse_variable(section: str, lines: list[str]) -> tuple[Variable, np.ndarra
         match = _MF_RE.match(spec)
         if not match:
             raise FISFileError(f"[{section}]: cannot parse MF{t}={spec}")
-        if match.group("kind") != "trimf":
-            raise FISFileError(f"[{section}]: MF{t} is {match.group('kind')!r}, only 'trimf'")
+        kind = match.group("kind")
+        if kind == "trimf":
+            mf = _floats(section, f"MF{t}", match.group("params"), 3)
+        elif kind == "trapmf":
+            mf = _shoulder(section, f"MF{t}", _floats(section, f"MF{t}", match.group("params"),
+                                                      4), lo, hi)
+        else:
+            raise FISFileError(f"[{section}]: MF{t} is {kind!r}, only 'trimf' (and 'trapmf' "
+                               "shoulders beyond the range)")
         terms.append(match.group("name"))
-        mfs.append(_floats(section, f"MF{t}", match.group("params"), 3))
+        mfs.append(mf)
     extra = sorted(k for k in values if re.fullmatch(r"MF\d+", k) and int(k[2:]) > n_mfs)
     if extra:
         raise FISFileError(f"[{section}]: NumMFs={n_mfs} but found {extra[0]}")
@@ -319,6 +360,23 @@ def _parse_variable(section: str, lines: list[str]) -> tuple[Variable, np.ndarra
     except ValueError as err:
         raise FISFileError(f"[{section}]: {err}") from None
     return var, np.array(mfs)
+
+
+def _shoulder(section: str, what: str, abcd: list[float], lo: float, hi: float
+              ) -> list[float]:
+    """The triangle of a ``trapmf`` shoulder as `to_matlab_fis` writes it: a plateau from
+    beyond the range to its low end (the triangle ``(2 lo - hi, lo, d)``), or from its high end
+    to beyond it (``(a, hi, 2 hi - lo)``); both agree with the trapezoid for clipped inputs."""
+    a, b, c, d = abcd
+    if not a <= b <= c <= d:
+        raise FISFileError(f"[{section}]: {what} trapmf needs a <= b <= c <= d, got {abcd}")
+    if b < lo and c == lo:
+        return [lo - (hi - lo), lo, d]
+    if b == hi and c > hi:
+        return [a, hi, hi + (hi - lo)]
+    raise FISFileError(f"[{section}]: {what} trapmf {abcd} is not a shoulder beyond the range "
+                       f"[{lo:g} {hi:g}] (a plateau from below lo to lo, or from hi to above "
+                       "hi); only those are read")
 
 
 def _parse_rule(line: str, n_in: int, n_out: int) -> tuple[list[int], list[int], float]:

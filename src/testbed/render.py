@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--speed", type=positive_float, default=4.0,
                    help="simulated seconds per video second (default 4)")
     p.add_argument("--max-seconds", type=positive_float, default=None,
-                   help="render at most this much simulated time")
+                   help="render at most this much SIMULATED time from the start (the video "
+                        "lasts that / --speed: 10 s at the default speed 4 is 2.5 s of video)")
     p.add_argument("--width", type=int_at_least(16), default=960)
     p.add_argument("--height", type=int_at_least(16), default=544)
     p.add_argument("--out", type=path_arg, required=True, help="output .mp4")
@@ -72,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
                               history=args.history, physics=args.physics, camera=args.camera,
                               fps=args.fps, speed=args.speed, max_seconds=args.max_seconds,
                               width=args.width, height=args.height)
-        print(f"wrote {args.out} ({frames} frames)")
+        print(f"wrote {args.out} ({frames} frames, {frames / args.fps:.1f} s of video at "
+              f"{args.fps} fps, {args.speed:g} simulated s per video s)")
         return 0
 
     return run_cli(body)

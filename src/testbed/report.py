@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from testbed._format import against
 from testbed.cli import ArgParser, path_arg, prepare_out_dir, run_cli
 from testbed.controllers import load_controller, with_baseline
 from testbed.episode import run_episode
@@ -37,14 +38,21 @@ def meets_paper(m: dict[str, Any], max_tilt_deg: float) -> bool | None:
                 and m["path_ratio"] <= paper_ratio(m["scenario"]))
 
 
-def _row(scenario: str, label: str, m: dict[str, Any], meets: bool | None) -> str:
+def _row(scenario: str, label: str, m: dict[str, Any], meets: bool | None, world: World
+         ) -> str:
+    """A table row; a value shown beside a limit has enough digits for its verdict."""
     energy = "-" if m["energy_j"] is None else f"{m['energy_j'] / 1000:.1f}"
     verdict = "-" if meets is None else ("yes" if meets else "no")
+    lim = world.scenario.limits
+    tilt = world.scenario.traversability.max_slope_deg
+    ratio = (against(m["path_ratio"], paper_ratio(m["scenario"]), 3) if m["scenario"] in PAPER
+             else f"{m['path_ratio']:.3f}")
     return (f"| {scenario} | {label} | {'yes' if m['success'] else 'no'} ({end_label(m)}) | "
             f"{'yes' if m['collided'] else 'no'} | {m['path_length_total_m']:.2f} | "
-            f"{m['path_ratio']:.3f} | {m['min_obstacle_distance_m']:.2f} | "
-            f"{m['max_abs_roll_deg']:.2f} | {m['max_abs_pitch_deg']:.2f} | {energy} | "
-            f"{max(m['final_error_m']):.3f} | {m['time_s']:.1f} | {verdict} |")
+            f"{ratio} | {against(m['min_obstacle_distance_m'], lim.collision_threshold_m)} | "
+            f"{against(m['max_abs_roll_deg'], tilt)} | {against(m['max_abs_pitch_deg'], tilt)} | "
+            f"{energy} | {against(max(m['final_error_m']), lim.target_tolerance_m, 3)} | "
+            f"{m['time_s']:.1f} | {verdict} |")
 
 
 def _paper_row(name: str) -> str:
@@ -121,7 +129,7 @@ def write_report(controller_arg: str | None, out: Path,
             shown = label if label == "apf" else "trained GFS"
             if not m["success"]:
                 notes.append(f"* {folder}, {shown}: {end_note(m)}")
-            rows.append(_row(folder, shown, m, m["meets_paper"]))
+            rows.append(_row(folder, shown, m, m["meets_paper"], world))
         optimum = check_scenario_map(world).shortest_ratio
         all_metrics[f"{folder}/shortest_ratio"] = optimum
         straight = m["straight_line_total_m"]

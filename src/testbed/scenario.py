@@ -353,6 +353,8 @@ def _points(table: dict[str, Any], key: str, where: str) -> np.ndarray:
 
 # --- sections ---------------------------------------------------------------------------------
 
+_OPTIONAL_SECTIONS = {"description", "object", "robot", "simulation", "team", "limits"}
+
 
 def _parse_fbm(table: dict[str, Any], where: str) -> FbmSpec:
     hurst = _number(table, "hurst", where)
@@ -471,21 +473,11 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
         ScenarioError: On any unknown key, wrong type or inconsistent value.
     """
     sections = {"terrain", "traversability", "team", "limits"}
-    _check_keys(data, "scenario", {"name"},
-                {*sections, "description", "object", "robot", "simulation"})
+    _check_keys(data, "scenario", {"name"}, sections | _OPTIONAL_SECTIONS)
     name = _name(data)
 
     terrain = _parse_terrain(_table(data, "terrain", "scenario"), base_dir)
-
-    tt = _table(data, "traversability", "scenario")
-    _check_keys(tt, "[traversability]", {"patch_half_width", "max_slope_deg"}, set())
-    max_slope = _number(tt, "max_slope_deg", "[traversability]", positive=True)
-    if max_slope >= 90:
-        raise ScenarioError(f"[traversability].max_slope_deg must be below 90, got {max_slope:g}")
-    traversability = TraversabilitySpec(
-        patch_half_width=_integer(tt, "patch_half_width", "[traversability]", minimum=1),
-        max_slope_deg=max_slope,
-    )
+    traversability = _parse_traversability(data)
 
     team_t = _table(data, "team", "scenario")
     _check_keys(team_t, "[team]", {"initial", "target"}, set())
@@ -565,6 +557,14 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
                     robot=robot, simulation=sim, description=description, path=path)
 
 
+def _read_toml(path: Path) -> dict[str, Any]:
+    text = read_text_file(path, ScenarioError, "scenario file")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file.
 
@@ -578,12 +578,54 @@ def load_scenario(path: str | Path) -> Scenario:
         ScenarioError: If the file is missing, is not TOML, or fails validation.
     """
     path = Path(path)
-    text = read_text_file(path, ScenarioError, "scenario file")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    data = _read_toml(path)
     try:
         return parse_scenario(data, path.parent, path.resolve())
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path.name}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """What terrain analysis needs of a scenario file: its name, terrain and traversability.
+
+    A file for `python -m testbed.map` may leave out [team] and [limits] (a map being
+    prepared, before its start and target cells are chosen).
+    """
+
+    name: str
+    terrain: TerrainSpec
+    traversability: TraversabilitySpec
+    path: Path | None = None
+
+
+def _parse_traversability(data: dict[str, Any]) -> TraversabilitySpec:
+    tt = _table(data, "traversability", "scenario")
+    _check_keys(tt, "[traversability]", {"patch_half_width", "max_slope_deg"}, set())
+    max_slope = _number(tt, "max_slope_deg", "[traversability]", positive=True)
+    if max_slope >= 90:
+        raise ScenarioError(f"[traversability].max_slope_deg must be below 90, got {max_slope:g}")
+    return TraversabilitySpec(
+        patch_half_width=_integer(tt, "patch_half_width", "[traversability]", minimum=1),
+        max_slope_deg=max_slope,
+    )
+
+
+def load_map_spec(path: str | Path) -> Scenario | MapSpec:
+    """A scenario file as `python -m testbed.map` reads it: the whole scenario when it has a
+    [team], else only its name, terrain and traversability (every other section must still
+    be one a scenario has).
+
+    Raises:
+        ScenarioError: As `load_scenario`.
+    """
+    path = Path(path)
+    data = _read_toml(path)
+    if "team" in data:
+        return load_scenario(path)
+    try:
+        _check_keys(data, "scenario", {"name", "terrain", "traversability"}, _OPTIONAL_SECTIONS)
+        terrain = _parse_terrain(_table(data, "terrain", "scenario"), path.parent)
+        return MapSpec(_name(data), terrain, _parse_traversability(data), path.resolve())
     except ScenarioError as exc:
         raise ScenarioError(f"{path.name}: {exc}") from None

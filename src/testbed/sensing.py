@@ -62,8 +62,10 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def relative_angle(heading: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """Signed angle from the heading to vec (..., 2); 0 for a zero vector."""
-    return _wrap(np.arctan2(vec[..., 1], vec[..., 0]) - heading)
+    """Signed angle from the heading to vec (..., 2); 0 for a zero vector (no direction: a
+    map without obstacles, a robot exactly on its target)."""
+    x, y = vec[..., 0], vec[..., 1]
+    return np.where((x == 0.0) & (y == 0.0), 0.0, _wrap(np.arctan2(y, x) - heading))
 
 
 class Sensor:

@@ -17,6 +17,30 @@ from testbed.scenario import FbmSpec, Feature, TerrainSpec
 
 
 @dataclass(frozen=True)
+class GeoRef:
+    """Where a DEM's map frame lies in its raster's coordinate reference system.
+
+    Attributes:
+        crs: The CRS (``EPSG:...`` where it has a code, else its WKT).
+        crs_units: The CRS's axis unit ("degree", "metre", "US survey foot", ...).
+        origin: CRS coordinates (x, y; longitude and latitude for a geographic CRS) of the
+            centre of the map's cell [0, 0], the south-west corner of the grid.
+        pixel_size: (x, y) size of a raster pixel in CRS units (positive).
+        raster_size: (width, height) of the whole raster in pixels.
+        window: (col_off, row_off, width, height) read, or None for the whole raster. The
+            offsets count pixels from the raster's top-left corner (its first row is the
+            north edge of a north-up raster), while the map's row 0 is its south edge.
+    """
+
+    crs: str
+    crs_units: str
+    origin: tuple[float, float]
+    pixel_size: tuple[float, float]
+    raster_size: tuple[int, int]
+    window: tuple[int, int, int, int] | None = None
+
+
+@dataclass(frozen=True)
 class ElevationMap:
     """A gridded elevation map in the map frame.
 
@@ -28,12 +52,14 @@ class ElevationMap:
         dx: Cell size along x in [m].
         dy: Cell size along y in [m].
         source: A short description of where the map came from.
+        georef: Where a DEM's grid lies in its CRS (None for other sources).
     """
 
     elevation: np.ndarray = field(repr=False)
     dx: float
     dy: float
     source: str = ""
+    georef: GeoRef | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -336,6 +362,7 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
             raise TerrainError(f"{path}: cannot read the raster "
                                f"({_gdal_reason(exc)})") from None
         transform = ds.window_transform(win) if win is not None else ds.transform
+        raster_size = (ds.width, ds.height)
         crs = ds.crs
         scale = ds.scales[band - 1] if ds.scales else 1.0
         offset = ds.offsets[band - 1] if ds.offsets else 0.0
@@ -380,12 +407,21 @@ def _read_dem(ds: Any, path: Path, window: tuple[int, int, int, int] | None, ban
                                f"({wkt.split('[', 1)[0]}), so its cells have no map size")
         dx, dy = px * factor, py * factor
         kind = "projected" if factor == 1.0 else f"projected, {crs_unit}"
+    ny, nx = elevation.shape
+    # CRS coordinates of the centre of the cell that becomes [0, 0] (the south-west one)
+    x0 = transform.c + transform.a * ((nx - 0.5) if transform.a < 0 else 0.5)
+    y0 = transform.f + transform.e * ((ny - 0.5) if transform.e < 0 else 0.5)
     if transform.e < 0:  # north-up raster: row 0 is the north edge
         elevation = elevation[::-1]
     if transform.a < 0:
         elevation = elevation[:, ::-1]
+    code = crs.to_epsg()
+    georef = GeoRef(crs=f"EPSG:{code}" if code else crs.to_wkt(), crs_units=str(crs_unit),
+                    origin=(float(x0), float(y0)),
+                    pixel_size=(abs(float(transform.a)), abs(float(transform.e))),
+                    raster_size=raster_size, window=window)
     return ElevationMap(np.ascontiguousarray(elevation), dx, dy,
-                        source=f"dem:{path.name} ({kind})")
+                        source=f"dem:{path.name} ({kind})", georef=georef)
 
 
 def build_elevation(spec: TerrainSpec) -> ElevationMap:

@@ -21,7 +21,7 @@ MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 _SCENE_XML = "transport.xml"
 _ROBOT_XML = "robot.xml"
 _VERTEX_TOL_M = 0.02  # how far a listed position may be from the object's vertex [m]
-_HFIELD_BASE_M = 1.0  # thickness of the heightfield slab below its lowest point [m]
+HFIELD_BASE_M = 1.0  # thickness of the heightfield slab below its lowest point [m]
 _SPAWN_GAP_M = 0.005  # the robots start this far above the highest terrain under them [m]
 
 
@@ -232,7 +232,7 @@ class World:
     @cached_property
     def spec(self) -> mujoco.MjSpec:
         """The scene as an MjSpec, edited from models/ by element name."""
-        return self._make_spec()
+        return self.make_spec()
 
     @cached_property
     def model(self) -> mujoco.MjModel:
@@ -273,7 +273,8 @@ class World:
         norm = (z - zmin) / zrange if zrange > 0 else np.zeros_like(z)
         return norm, zmin, max(zrange, 1e-6)
 
-    def _make_spec(self) -> mujoco.MjSpec:
+    def make_spec(self) -> mujoco.MjSpec:
+        """A new MjSpec of the scene (to edit, e.g. for rendering; `spec` is the world's own)."""
         sc = self.scenario
         mdir = models_dir()
         spec = mujoco.MjSpec.from_file(str(mdir / _SCENE_XML))
@@ -286,7 +287,7 @@ class World:
         norm, zmin, zrange = self._hfield_layout()
         hf = spec.hfield("terrain")
         hf.nrow, hf.ncol = ny, nx
-        hf.size = [xmax / 2, ymax / 2, zrange, _HFIELD_BASE_M]
+        hf.size = [xmax / 2, ymax / 2, zrange, HFIELD_BASE_M]
         # userdata is hfield_data: row r (y = r * dy) after row r - 1, from the bottom up
         hf.userdata = norm.ravel().astype(np.float32).tolist()
         terrain = spec.geom("terrain")
@@ -297,6 +298,10 @@ class World:
         top.pos = [xmax / 2, ymax / 2, zmin + zrange + 1.2 * max(xmax, ymax)]
 
         box = spec.body("box")
+        spawn = self.spawn_qpos()
+        # the start pose in the body itself (the keyframe "home" holds it too), so that a viewer
+        # opening scene.xml shows the team at its start, not at the map corner
+        box.pos, box.quat = spawn[:3].tolist(), spawn[3:].tolist()
         geom = spec.geom("box_geom")
         geom.size = [sc.object.size_m[0] / 2, sc.object.size_m[1] / 2, sc.object.size_m[2] / 2]
         geom.mass = sc.object.mass_kg
@@ -322,7 +327,7 @@ class World:
                                     type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                                     rgba=[0.1, 0.9, 0.2, 0.6], group=1)
         key = spec.add_key(name="home")
-        key.qpos = self.spawn_qpos().tolist()
+        key.qpos = spawn.tolist()
         return spec
 
     def _robot_spec(self, mdir: Path) -> mujoco.MjSpec:
