@@ -18,15 +18,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from testbed.controller import APFController
-from testbed.episode import run_episodes
-from testbed.scenario import load_scenario
-from testbed.world import build_world
+from testbed.control.apf import APFController
+from testbed.episodes.runner import run_episodes
+from testbed.scenario.load import load_scenario
+from testbed.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bare_step_time(world, commands: np.ndarray) -> float:  # noqa: ANN001
+def bare_step_time(world, commands: np.ndarray) -> float:
     """Seconds spent in mj_step replaying (T, N, 2) commands."""
     m = world.model
     d = mujoco.MjData(m)

@@ -19,11 +19,12 @@ import time
 
 import numpy as np
 
-from testbed.evaluate import scenarios_dir
-from testbed.executors import make_executor
-from testbed.fitness import TrainingObjective, scenario_paths
-from testbed.ga import GAConfig, run_ga
-from testbed.genome import N_GENES, initial_population
+from testbed._repo import scenarios_dir
+from testbed.control.genome import N_GENES, initial_population
+from testbed.training.executors import make_executor
+from testbed.training.fitness import TrainingObjective, scenario_paths
+from testbed.training.ga.config import GAConfig
+from testbed.training.ga.loop import run_ga
 
 
 def main() -> None:

@@ -10,8 +10,9 @@ import numpy as np
 import skfuzzy
 from skfuzzy import control
 
-from testbed.fis import FISParams, FISStructure, MamdaniFIS, Variable, evaluate, grid_antecedents
-from testbed.fis_export import simulate_rows, to_skfuzzy
+from testbed.control.fis.evaluate import MamdaniFIS, evaluate
+from testbed.control.fis.reference import simulate_rows, to_skfuzzy
+from testbed.control.fis.structure import FISParams, FISStructure, Variable, grid_antecedents
 
 _BATCHES = (1, 64, 256, 512, 1024)
 _TERMS = ("low", "mid", "high")

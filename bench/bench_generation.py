@@ -19,12 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from testbed.controllers import default_controller_path, load_controller
-from testbed.evaluate import scenarios_dir
-from testbed.fitness import TrainingObjective, scenario_paths
-from testbed.gfs import GFSController
-from testbed.physics import mujoco as mj_backend
-from testbed.sensing import Sensor
+from testbed._repo import scenarios_dir
+from testbed.control.files import default_controller_path, load_controller
+from testbed.control.gfs import GFSController
+from testbed.control.sensing import Sensor
+from testbed.sim.physics import mujoco as mj_backend
+from testbed.training.fitness import TrainingObjective, scenario_paths
 
 SPENT: dict[str, float] = {}
 

@@ -14,11 +14,12 @@ import argparse
 import time
 from pathlib import Path
 
-from testbed.evaluate import scenarios_dir
-from testbed.fitness import TrainingObjective, scenario_paths
-from testbed.ga import GAConfig, run_ga
-from testbed.genome import N_GENES, initial_population
-from testbed.physics import mujoco as mj_backend
+from testbed._repo import scenarios_dir
+from testbed.control.genome import N_GENES, initial_population
+from testbed.sim.physics import mujoco as mj_backend
+from testbed.training.fitness import TrainingObjective, scenario_paths
+from testbed.training.ga.config import GAConfig
+from testbed.training.ga.loop import run_ga
 
 
 def main() -> None:

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from testbed.scenario import FbmSpec
-from testbed.terrain import ElevationMap, fbm_surface
-from testbed.traversability import analyze
+from testbed.scenario.spec import FbmSpec
+from testbed.terrain.elevation import ElevationMap
+from testbed.terrain.synthesis import fbm_surface
+from testbed.terrain.traversability import analyze
 
 
 def main() -> None:

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from testbed.cli import ArgParser, positive_float, run_cli
+from testbed._cli import ArgParser, positive_float, run_cli
 from testbed.errors import TestbedError
-from testbed.paper import PAPER, paper_ratio
-from testbed.reachability import check_scenario_map, world_clearance_ratios
-from testbed.scenario import load_scenario
-from testbed.world import build_world
+from testbed.results.paper import PAPER, paper_ratio
+from testbed.scenario.load import load_scenario
+from testbed.scenario.reachability import check_scenario_map, world_clearance_ratios
+from testbed.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,18 +22,25 @@ import dataclasses
 
 import numpy as np
 
-from testbed.cli import ArgParser, finite_float, int_at_least, positive_float, run_cli
+from testbed._cli import (
+    ArgParser,
+    finite_float,
+    int_at_least,
+    positive_float,
+    run_cli,
+    scenario_argument,
+)
 from testbed.errors import TestbedError
-from testbed.evaluate import scenario_argument
-from testbed.paper import PAPER, paper_ratio
-from testbed.reachability import check_scenario_map
-from testbed.scenario import FbmSpec, load_scenario
-from testbed.world import build_world
+from testbed.results.paper import PAPER, paper_ratio
+from testbed.scenario.load import load_scenario
+from testbed.scenario.reachability import check_scenario_map
+from testbed.scenario.spec import FbmSpec
+from testbed.sim.world import build_world
 
 SCENARIOS = ("test-1", "test-2", "test-3")
 
 
-def max_slope_near(world, radius: float) -> float:  # noqa: ANN001
+def max_slope_near(world, radius: float) -> float:
     """Largest slope in [deg] within radius of any start or target."""
     t = world.tmap
     ny, nx = t.slope_deg.shape
@@ -89,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     return run_cli(body)
 
 
-def _check_seed(seed: int, base: list, a) -> None:  # noqa: ANN001
+def _check_seed(seed: int, base: list, a) -> None:
     fbm = FbmSpec(seed=seed, hurst=a.hurst, relief_m=a.relief, cutoff_m=a.cutoff)
     ok, notes, frac = True, [], 0.0
     for sc in base:

@@ -20,26 +20,24 @@ import subprocess
 import sys
 from pathlib import Path
 
-from testbed.controllers import default_controller_path, load_controller
-from testbed.episode import run_episode
-from testbed.evaluate import DEFAULT_SCENARIOS, scenarios_dir
-from testbed.regression import (
+from testbed._repo import PAPER_SCENARIOS, file_sha256, package_versions, scenarios_dir
+from testbed.control.files import default_controller_path, load_controller
+from testbed.episodes.runner import run_episode
+from testbed.results.regression import (
     EARLY_MARGIN,
     FINAL_MARGIN,
     N_PERTURBED,
     PERTURBATION_M,
     compare_early,
     compare_final,
-    file_sha256,
     golden,
     headroom,
     load_goldens,
-    package_versions,
     record,
     with_version_note,
 )
-from testbed.scenario import load_scenario
-from testbed.world import build_world
+from testbed.scenario.load import load_scenario
+from testbed.sim.world import build_world
 
 OUT = Path(__file__).resolve().parents[1] / "tests" / "golden" / "episodes.json"
 NO_AVX512 = {"NPY_DISABLE_CPU_FEATURES": "X86_V4"}  # NumPy's AVX-512 kernels off
@@ -49,7 +47,7 @@ def _records() -> dict:
     """This process's record of every scenario's episode."""
     controller, _ = load_controller(None)
     out = {}
-    for name in DEFAULT_SCENARIOS:
+    for name in PAPER_SCENARIOS:
         world = build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
         out[name] = record(run_episode(world, controller, "mujoco"), world)
     return out
@@ -98,7 +96,7 @@ def write() -> None:
                 "made_by": "python scripts/update_goldens.py"},
         "scenarios": {},
     }
-    for name in DEFAULT_SCENARIOS:
+    for name in PAPER_SCENARIOS:
         world = build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
         doc["scenarios"][name] = golden(world, controller)
         g = doc["scenarios"][name]

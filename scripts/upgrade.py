@@ -30,7 +30,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from testbed.regression import RESULT_PACKAGES
+from testbed._repo import RESULT_PACKAGES
 
 REPO = Path(__file__).resolve().parents[1]
 LOCK = REPO / "requirements.lock"
@@ -40,7 +40,7 @@ TARGET = ("--python-version", "3.11", "--python-platform", "x86_64-manylinux_2_2
 COMPILE_COMMAND = "python scripts/upgrade.py --lock-only"
 
 
-def _run(cmd: list[str], **kwargs) -> subprocess.CompletedProcess:  # noqa: ANN003
+def _run(cmd: list[str], **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, check=True, text=True, **kwargs)
 
 

@@ -1,4 +1,4 @@
-"""Exception hierarchy: every user-facing problem is a TestbedError with a one-line message."""
+"""Every exception class: a user-facing problem is a TestbedError with a one-line message."""
 
 from __future__ import annotations
 
@@ -26,6 +26,34 @@ class ControllerFileError(TestbedError):
 
 class OutputError(TestbedError):
     """An output path cannot be created or written."""
+
+
+class FISFileError(TestbedError):
+    """A malformed or unsupported ``.fis`` file."""
+
+
+class CheckpointError(TestbedError):
+    """A checkpoint is missing, unreadable, corrupt or does not match the requested run."""
+
+
+class RunError(TestbedError):
+    """A run directory cannot be used (missing for --resume, or settings differ)."""
+
+
+class SettingError(TestbedError):
+    """A training option has a bad value."""
+
+
+class ExecutorError(TestbedError):
+    """An executor cannot be created or used (e.g. an optional backend is not installed)."""
+
+
+class RenderError(TestbedError):
+    """Headless rendering is not possible here, or its inputs are wrong."""
+
+
+class HistoryError(TestbedError):
+    """A stored history cannot be replayed on this scenario."""
 
 
 def finite_number(value: object) -> float | None:

@@ -1,0 +1,164 @@
+"""What the commands share: one-line errors with exit status 2, argument types, options.
+
+Light on purpose: a command imports this, parses its arguments and only then imports the
+library (MuJoCo, SciPy), so that ``--help`` and a usage error come back at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import fields
+from pathlib import Path
+from typing import NoReturn
+
+from testbed import _repo
+from testbed.errors import TestbedError
+from testbed.scenario.spec import GeneratorSpec
+
+EXIT_USAGE = 2  # exit status for bad input, as argparse uses
+
+
+class ArgParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr (exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print one line naming the problem and exit with status 2."""
+        self.exit(EXIT_USAGE, f"error: {self.prog}: {message} (see --help)\n")
+
+
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= low."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        return value
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def path_arg(text: str) -> Path:
+    """An argparse type: a non-empty file or directory path ("" would mean the current
+    directory, which no one means to write into by accident)."""
+    if not text.strip() or "\0" in text:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a path")
+    return Path(text)
+
+
+path_arg.__name__ = "path"
+
+
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+def run_cli(body: Callable[[], int]) -> int:
+    """Run a CLI body, turning expected failures into one line on stderr and exit status 2.
+
+    Besides TestbedError, file-system errors (a full disk, a permission) and running out of
+    memory are reported in one line.
+
+    Args:
+        body: The CLI's work; returns its exit status.
+
+    Returns:
+        The exit status.
+    """
+    try:
+        return body()
+    except TestbedError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+    except MemoryError as exc:
+        print(f"error: out of memory ({exc or 'the input is too large'})", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    return EXIT_USAGE
+
+
+def scenario_argument(item: str) -> Path:
+    """A scenario given on a command line: a file path, or the name of a file in scenarios/
+    (``train-1``)."""
+    p = Path(item)
+    return _repo.scenarios_dir() / f"{item}.toml" if not p.suffix else p
+
+
+CONTROLLER_HELP = ("controller JSON file or 'apf' (default: the best controller shipped in "
+                   "models/)")
+
+
+# the options for the GeneratorSpec fields: --<field with dashes>
+_GENERATOR_HELP = {
+    "size_m": "side of the square map [m]",
+    "resolution_m": "grid spacing [m]",
+    "hurst": "fBm Hurst exponent, in (0, 1)",
+    "relief_m": "fBm peak-to-peak relief over the map [m]",
+    "cutoff_m": "shortest fBm wavelength [m]",
+    "min_distance_m": "smallest start-to-target distance of the team's centre [m]",
+    "margin_m": "smallest distance of the team's centre from the map edge [m]",
+    "clearance_m": "smallest robot-to-obstacle distance at the start and target [m]",
+    "max_time_s": "episode time limit [s]",
+    "max_tries": "draws per scenario before giving up",
+}
+
+
+def add_generator_options(p: argparse.ArgumentParser) -> None:
+    """Add an option for every `GeneratorSpec` field (``--size-m``, ..., ``--unblocked``)."""
+    g = p.add_argument_group("generated maps", "how scenarios are drawn (defaults: the "
+                             "statistics of the paper test map)")
+    d = GeneratorSpec()
+    for name, what in _GENERATOR_HELP.items():
+        default = getattr(d, name)
+        count = isinstance(default, int)
+        g.add_argument("--" + name.replace("_", "-"), dest=f"gen_{name}", default=default,
+                       type=int_at_least(1) if count else finite_float,
+                       metavar="N" if count else "X",
+                       help=f"{what} (default {default:g})")
+    g.add_argument("--unblocked", dest="gen_unblocked", action="store_true",
+                   help="also accept scenarios where driving straight does not collide")
+
+
+def generator_spec(p: argparse.ArgumentParser, args: argparse.Namespace) -> GeneratorSpec:
+    """The `GeneratorSpec` of options added by `add_generator_options`; a bad one is a usage
+    error (one line, exit status 2)."""
+    assert {f.name for f in fields(GeneratorSpec)} == {*_GENERATOR_HELP, "blocked"}
+    try:
+        return GeneratorSpec(**{name: getattr(args, f"gen_{name}") for name in _GENERATOR_HELP},
+                             blocked=not args.gen_unblocked)
+    except ValueError as exc:
+        p.error(f"generated maps: {exc}")
+
+
+def progress_bar(total: int, unit: str):
+    """A progress bar on stderr (shown after a second, so that quick runs print nothing)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit.rstrip("s") or unit, desc=unit, dynamic_ncols=True,
+                file=sys.stderr, delay=1.0)

@@ -1,0 +1,73 @@
+"""The repository: where models/ and scenarios/ are, package versions, file hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
+DEFAULT_TRAINING = ("train-1", "train-2")
+SCENE_XML = "transport.xml"  # the scene every world is edited from (models/)
+# packages whose versions decide an episode's numbers
+RESULT_PACKAGES = ("mujoco", "numpy", "scipy", "scikit-fuzzy", "deap")
+
+
+def models_dir() -> Path:
+    """The folder with the MJCF files and the shipped controllers (the source tree's
+    models/, or a copy installed beside the package)."""
+    for folder in (ROOT / "models", Path(__file__).resolve().parent / "models"):
+        if (folder / SCENE_XML).exists():
+            return folder
+    raise FileNotFoundError(f"cannot find {SCENE_XML} in {ROOT / 'models'} or beside the "
+                            "package")
+
+
+def scenarios_dir() -> Path:
+    """The repository's scenarios/ folder."""
+    return ROOT / "scenarios"
+
+
+def paper_scenarios() -> list[Path]:
+    """The paper's five scenario files."""
+    return [scenarios_dir() / f"{name}.toml" for name in PAPER_SCENARIOS]
+
+
+def default_training() -> list[Path]:
+    """The paper's training scenario files (the default of ``python -m testbed.train``)."""
+    return [scenarios_dir() / f"{name}.toml" for name in DEFAULT_TRAINING]
+
+
+def portable(path: Path) -> str:
+    """A file as a record names it: relative to the repository's root (``scenarios/
+    train-1.toml``) when it lies inside it, else absolute."""
+    full = path.resolve()
+    return full.relative_to(ROOT).as_posix() if full.is_relative_to(ROOT) else str(full)
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages that decide a result."""
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for name in ("testbed", *RESULT_PACKAGES):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def version_differences(recorded: dict[str, str], installed: dict[str, str] | None = None
+                        ) -> list[str]:
+    """"mujoco 4.1.0 installed, 4.0.1 recorded" for each result package that differs."""
+    installed = installed or package_versions()
+    return [f"{name} {installed.get(name, 'not installed')} installed, "
+            f"{recorded[name]} recorded" for name in RESULT_PACKAGES
+            if name in recorded and installed.get(name) != recorded[name]]

@@ -1,0 +1,140 @@
+"""Controller files: the GFS's JSON document, and ``--controller`` (a name or a file) resolved."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from testbed._repo import models_dir
+from testbed.control.apf import APF_PARAMETERS, APFController
+from testbed.control.base import Controller
+from testbed.control.genome import N_GENES, Universes, fis_pair
+from testbed.control.gfs import GFSController
+from testbed.errors import ControllerFileError, finite_number, read_text_file
+
+BUILTIN = ("apf",)
+DEFAULT_CONTROLLER_FILE = "controller.json"  # the trained controller shipped in models/
+
+
+def default_controller_path() -> Path | None:
+    """The trained controller shipped in models/, if there is one."""
+    path = models_dir() / DEFAULT_CONTROLLER_FILE
+    return path if path.exists() else None
+
+
+def controller_from_dict(data: Any, where: str) -> Controller:
+    """Build a controller from a controller file's JSON document.
+
+    Raises:
+        ControllerFileError: Naming the problem.
+    """
+    if not isinstance(data, dict):
+        raise ControllerFileError(f"{where}: a controller file must hold a JSON object")
+    kind = data.get("type")
+    if kind == "apf":
+        params = data.get("params", {})
+        if not isinstance(params, dict):
+            raise ControllerFileError(f"{where}: 'params' must be an object")
+        unknown = sorted(set(params) - set(APF_PARAMETERS))
+        if unknown:
+            raise ControllerFileError(f"{where}: unknown APF parameter {unknown[0]!r} "
+                                      f"(valid: {', '.join(sorted(APF_PARAMETERS))})")
+        try:
+            return APFController(**params)
+        except ValueError as exc:
+            raise ControllerFileError(f"{where}: {exc}") from None
+    if kind == "gfs":
+        return gfs_from_dict(data, where)
+    raise ControllerFileError(f"{where}: unknown controller type {kind!r} (valid: apf, gfs)")
+
+
+def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
+    """Resolve a ``--controller`` argument.
+
+    Args:
+        arg: "apf", a path to a controller JSON file, or None for the trained controller
+            shipped in models/ (the APF baseline if none is shipped).
+
+    Returns:
+        (controller, a description of where it came from).
+
+    Raises:
+        ControllerFileError: For a missing, unreadable or invalid file.
+    """
+    if arg is None:
+        path = default_controller_path()
+        if path is None:
+            return APFController(), "apf (built-in; no trained controller in models/)"
+        arg = path
+    if str(arg) in BUILTIN:
+        return APFController(), "apf (built-in)"
+    path = Path(arg)
+    text = read_text_file(path, ControllerFileError, "controller file",
+                          f" (or use one of: {', '.join(BUILTIN)})")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ControllerFileError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ControllerFileError(f"{path}: not a controller file (JSON nested too deeply)"
+                                  ) from None
+    return controller_from_dict(data, str(path)), str(path)
+
+
+def with_baseline(controller: Controller) -> list[tuple[str, Controller]]:
+    """The runs of a comparison: ("trained", the controller) and ("apf", the APF baseline), or
+    the baseline alone when it is the controller asked for (so that it is not shown twice)."""
+    baseline = APFController()
+    return [("apf", baseline)] if controller == baseline else [("trained", controller),
+                                                               ("apf", baseline)]
+
+
+def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any]
+                    ) -> dict[str, Any]:
+    """A controller file's JSON document for one genome (with the decoded FISs)."""
+    from testbed.control.fis.dicts import fis_to_dict
+
+    f1, f2 = fis_pair(genome, universes)
+    return {
+        "type": "gfs",
+        "format_version": 1,
+        "genome": [float(v) for v in np.asarray(genome, dtype=float)],
+        "universes": {k: float(v) for k, v in universes.__dict__.items()},
+        "fis": {"target": fis_to_dict(f1), "obstacle": fis_to_dict(f2)},
+        **extra,
+    }
+
+
+UNIVERSE_MAX_M = 1e5  # largest distance universe in a controller file [m]
+UNIVERSE_MAX_MPS = 1e3  # largest speed universe [m/s]
+
+
+def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
+    """Rebuild a GFS controller from its file; the genome is authoritative.
+
+    Raises:
+        ControllerFileError: For a missing or malformed genome or universes.
+    """
+    genome = data.get("genome")
+    genes = [finite_number(v) for v in genome] if isinstance(genome, list) else []
+    if len(genes) != N_GENES or any(v is None or not 0.0 <= v <= 1.0 for v in genes):
+        raise ControllerFileError(f"{where}: 'genome' must be a list of {N_GENES} numbers in "
+                                  "[0, 1]")
+    g = np.array(genes, dtype=float)
+    raw = data.get("universes", {})
+    valid = set(Universes.__dataclass_fields__)
+    if not isinstance(raw, dict) or set(raw) - valid:
+        bad = sorted(set(raw) - valid) if isinstance(raw, dict) else ["(not an object)"]
+        raise ControllerFileError(f"{where}: unknown universe {bad[0]!r} "
+                                  f"(valid: {', '.join(sorted(valid))})")
+    values = {k: finite_number(v) for k, v in raw.items()}
+    for k, v in values.items():
+        top = UNIVERSE_MAX_MPS if k.endswith("_mps") else UNIVERSE_MAX_M
+        if v is None or not 0 < v <= top:
+            raise ControllerFileError(f"{where}: universe {k!r} must be a number in (0, {top:g}],"
+                                      f" got {raw[k]!r}")
+    universes = Universes(**values)
+    return GFSController(g, universes)

@@ -1,0 +1,1 @@
+"""Mamdani fuzzy inference: structures, exact batched evaluation, references and files."""

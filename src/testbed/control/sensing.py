@@ -1,0 +1,117 @@
+"""Each robot's own inputs (paper Eqs. 6-7): distance and angle to its target and nearest obstacle.
+
+Angles are signed, in (-pi, pi], measured counter-clockwise from the robot's heading rho to
+the relative position vector. The paper's arccos form is the absolute value of this angle.
+The heading is the direction of the robot's measured velocity while it moves faster than
+`HEADING_MIN_SPEED`; at rest the robot keeps its last heading, and at the start of an
+episode (at rest) its heading points at its own target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbed.sim.physics.base import TeamState
+from testbed.sim.world import World
+from testbed.terrain.nearest import NearestObstacleBatch
+
+HEADING_MIN_SPEED = 0.05  # below this speed the heading is held [m/s]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Per-robot inputs for B episodes of N robots; every array is (B, N, ...).
+
+    Attributes:
+        position: (B, N, 2) robot position in [m].
+        velocity: (B, N, 2) robot velocity in [m/s].
+        heading: (B, N) heading rho in [rad].
+        target: (B, N, 2) the point the robot steers to (its target, or a moving waypoint).
+        target_distance: (B, N) d_t in [m].
+        target_angle: (B, N) signed alpha_t in [rad].
+        obstacle: (B, N, 2) nearest obstacle cell centre in [m] (NaN if the map has none).
+        obstacle_distance: (B, N) d_o in [m] (inf if none).
+        obstacle_angle: (B, N) signed alpha_o in [rad] (0 if none).
+        episode: (B,) index of each row's episode in the whole batch (rows may be a subset,
+            e.g. only the episodes still running); controllers with per-episode parameters
+            use it to pick theirs.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    heading: np.ndarray
+    target: np.ndarray
+    target_distance: np.ndarray
+    target_angle: np.ndarray
+    obstacle: np.ndarray
+    obstacle_distance: np.ndarray
+    obstacle_angle: np.ndarray
+    episode: np.ndarray
+
+    def subset(self, rows: np.ndarray) -> Observation:
+        """The observation of some episodes only (rows of the batch)."""
+        return Observation(**{k: v[rows] for k, v in self.__dict__.items()})
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Wrap to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
+
+
+def relative_angle(heading: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Signed angle from the heading to vec (..., 2); 0 for a zero vector (no direction: a
+    map without obstacles, a robot exactly on its target)."""
+    x, y = vec[..., 0], vec[..., 1]
+    return np.where((x == 0.0) & (y == 0.0), 0.0, _wrap(np.arctan2(y, x) - heading))
+
+
+class Sensor:
+    """Computes observations for a batch, keeping each robot's heading between steps."""
+
+    def __init__(self, worlds: Sequence[World]) -> None:
+        self.worlds = list(worlds)
+        self.nearest = NearestObstacleBatch([w.nearest for w in self.worlds])
+        self.heading: np.ndarray | None = None
+
+    def observe(self, state: TeamState, targets: np.ndarray,
+                rows: np.ndarray | None = None) -> Observation:
+        """Inputs of every robot from its own state.
+
+        Args:
+            state: The team state of the whole batch.
+            targets: (B, N, 2) each robot's current target point in [m].
+            rows: Optional sorted episode indices to observe (the episodes still running);
+                the observation then covers only them (``episode`` says which), and only
+                their headings are updated. Each row's values are the same either way.
+        """
+        pos = state.robot_pos[..., :2]
+        vel = state.robot_vel
+        if self.heading is None:
+            tvec0 = targets - pos
+            self.heading = np.arctan2(tvec0[..., 1], tvec0[..., 0])
+        if rows is None:
+            rows = np.arange(pos.shape[0])
+        else:
+            pos, vel, targets = pos[rows], vel[rows], targets[rows]
+        tvec = targets - pos
+        speed = np.hypot(vel[..., 0], vel[..., 1])
+        moving_heading = np.arctan2(vel[..., 1], vel[..., 0])
+        heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading[rows])
+        self.heading[rows] = heading
+        obs_pos, obs_dist = self.nearest.query(pos, rows)
+        ovec = np.where(np.isfinite(obs_pos), obs_pos - pos, 0.0)
+        return Observation(
+            position=pos,
+            velocity=vel,
+            heading=heading,
+            target=targets,
+            target_distance=np.hypot(tvec[..., 0], tvec[..., 1]),
+            target_angle=relative_angle(heading, tvec),
+            obstacle=obs_pos,
+            obstacle_distance=obs_dist,
+            obstacle_angle=relative_angle(heading, ovec),
+            episode=rows,
+        )

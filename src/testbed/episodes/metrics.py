@@ -1,0 +1,192 @@
+"""Episode metrics: named numbers a user reads, computed from an episode's histories."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from testbed.episodes.result import EpisodeResult
+
+if TYPE_CHECKING:
+    from testbed.sim.world import World
+
+# A timeout is "trapped" when, over the episode's last END_WINDOW_S, the centre of the robots
+# came less than TRAPPED_PROGRESS_M closer to the centre of their targets; otherwise "slow"
+# (still closing in when time ran out). A team at 1.5 m/s covers 45 m in that window.
+END_WINDOW_S = 30.0
+TRAPPED_PROGRESS_M = 1.0
+TIMEOUT_KINDS = (f"a timeout is 'trapped' when the team came less than {TRAPPED_PROGRESS_M:g} m "
+                 f"closer to its targets in the last {END_WINDOW_S:g} s, else 'slow'")
+
+
+def path_lengths(robot_pos: np.ndarray) -> np.ndarray:
+    """(N,) planar path length of each robot in [m] from (T, N, >=2) positions."""
+    if robot_pos.shape[0] < 2:
+        return np.zeros(robot_pos.shape[1])
+    steps = np.diff(robot_pos[..., :2], axis=0)
+    return np.hypot(steps[..., 0], steps[..., 1]).sum(axis=0)
+
+
+@dataclass(frozen=True)
+class EndMotion:
+    """How a team moved over the last seconds of an episode (see `end_motion`).
+
+    Attributes:
+        window_s: Length of the window used, in [s].
+        progress_m: How much closer the centre of the robots came to the centre of their
+            targets, in [m] (negative if it got farther).
+        centre_travel_m: Path length of that centre, in [m].
+        box_turn_deg: The box's accumulated absolute yaw change, from the simulated body.
+    """
+
+    window_s: float
+    progress_m: float
+    centre_travel_m: float
+    box_turn_deg: float
+
+    def to_dict(self) -> dict[str, float]:
+        """As ``metrics.json`` holds it."""
+        return asdict(self)
+
+
+def end_motion(result: EpisodeResult, targets: np.ndarray, window_s: float = END_WINDOW_S
+               ) -> EndMotion:
+    """How the team moved over the last ``window_s`` of an episode (all of it, if shorter).
+
+    Args:
+        result: The episode.
+        targets: (N, 2) the robots' targets in [m].
+        window_s: Length of the window in [s].
+
+    Returns:
+        The window's motion (see `EndMotion`).
+    """
+    t = result.t
+    if t.size < 2:
+        return EndMotion(0.0, 0.0, 0.0, 0.0)
+    k0 = int(np.searchsorted(t, t[-1] - window_s - 1e-9))
+    centre = result.robot_pos[k0:, :, :2].mean(axis=1)
+    goal = np.asarray(targets, dtype=float).mean(axis=0)
+    gap = np.linalg.norm(centre - goal, axis=1)
+    steps = np.diff(centre, axis=0)
+    yaw = np.unwrap(result.rpy[k0:, 2])
+    return EndMotion(
+        window_s=float(t[-1] - t[k0]),
+        progress_m=float(gap[0] - gap[-1]),
+        centre_travel_m=float(np.hypot(steps[:, 0], steps[:, 1]).sum()),
+        box_turn_deg=float(np.degrees(np.abs(np.diff(yaw)).sum())),
+    )
+
+
+def timeout_kind(reason: str, motion: EndMotion) -> str | None:
+    """"trapped" or "slow" for a timeout (see TRAPPED_PROGRESS_M), None for other ends."""
+    if reason != "timeout":
+        return None
+    return "trapped" if motion.progress_m < TRAPPED_PROGRESS_M else "slow"
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """The numbers a user reads of one episode (``metrics.json`` is `to_dict`).
+
+    Attributes:
+        scenario: Scenario name.
+        physics: Backend name.
+        success: Every robot within tolerance of its target at once.
+        collided: A robot hit an obstacle or left the map.
+        reason: How the episode ended (`testbed.episodes.result.REASONS`).
+        time_s: Episode time at the end in [s].
+        path_length_m: Each robot's planar path length in [m].
+        path_length_total_m: Their sum in [m] (paper Eq. 10).
+        straight_line_total_m: Sum of each robot's start-to-target distance, from the
+            scenario's listed positions, in [m].
+        path_ratio: path_length_total_m / straight_line_total_m.
+        final_error_m: Each robot's distance to its target at the end in [m].
+        final_position_m: Each robot's final (x, y) in [m].
+        min_obstacle_distance_m: Smallest nearest-obstacle distance of any robot, in [m].
+        max_abs_roll_deg: Largest |roll| of the simulated box in [deg].
+        max_abs_pitch_deg: Largest |pitch| of the simulated box in [deg].
+        energy_j: Positive actuator work in [J] (None for the kinematic backend).
+        final_speed_mps: The fastest robot's speed at the end in [m/s].
+        end_motion: How the team moved over the last END_WINDOW_S.
+        timeout_kind: "trapped" or "slow" for a timeout, else None.
+    """
+
+    scenario: str
+    physics: str
+    success: bool
+    collided: bool
+    reason: str
+    time_s: float
+    path_length_m: list[float] = field(repr=False)
+    path_length_total_m: float
+    straight_line_total_m: float
+    path_ratio: float
+    final_error_m: list[float] = field(repr=False)
+    final_position_m: list[list[float]] = field(repr=False)
+    min_obstacle_distance_m: float
+    max_abs_roll_deg: float
+    max_abs_pitch_deg: float
+    energy_j: float | None
+    final_speed_mps: float
+    end_motion: EndMotion
+    timeout_kind: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metrics as JSON-ready Python values (the keys of ``metrics.json``)."""
+        return {**asdict(self), "end_motion": self.end_motion.to_dict()}
+
+    @property
+    def end_label(self) -> str:
+        """The end for people: its reason, and for a timeout its kind."""
+        return f"{self.reason}, {self.timeout_kind}" if self.timeout_kind else self.reason
+
+    def end_note(self) -> str:
+        """One sentence on how the team moved before the episode ended."""
+        e = self.end_motion
+        centre = np.mean(self.final_position_m, axis=0)
+        return (f"{self.end_label} at {self.time_s:.1f} s: over the last {e.window_s:.0f} s "
+                f"the robots' centre came {e.progress_m:.1f} m closer to their targets' "
+                f"centre (it moved {e.centre_travel_m:.1f} m) and the box turned "
+                f"{e.box_turn_deg:.0f} deg; it ended at ({centre[0]:.1f}, {centre[1]:.1f}) m")
+
+
+def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
+    """The metrics of one episode (see `EpisodeMetrics`)."""
+    team = world.scenario.team
+    lengths = path_lengths(result.robot_pos)
+    straight = float(np.linalg.norm(team.target - team.initial, axis=1).sum())
+    final = result.robot_pos[-1, :, :2]
+    rpy = np.degrees(result.rpy)
+    energy = float(result.energy_j[-1]) if result.energy_j.size else float("nan")
+    if result.t.size >= 2:
+        last_v = np.linalg.norm(result.robot_pos[-1, :, :2] - result.robot_pos[-2, :, :2],
+                                axis=1) / (result.t[-1] - result.t[-2])
+        final_speed = float(last_v.max())
+    else:
+        final_speed = 0.0
+    total = float(lengths.sum())
+    motion = end_motion(result, team.target)
+    return EpisodeMetrics(
+        scenario=result.scenario,
+        physics=result.physics,
+        success=result.success,
+        collided=result.collided,
+        reason=result.reason,
+        time_s=round(float(result.time_s), 6),
+        path_length_m=[float(v) for v in lengths],
+        path_length_total_m=total,
+        straight_line_total_m=straight,
+        path_ratio=total / straight if straight > 0 else float("nan"),
+        final_error_m=[float(v) for v in np.linalg.norm(final - team.target, axis=1)],
+        final_position_m=final.tolist(),
+        min_obstacle_distance_m=float(np.min(result.obstacle_distance)),
+        max_abs_roll_deg=float(np.max(np.abs(rpy[:, 0]))),
+        max_abs_pitch_deg=float(np.max(np.abs(rpy[:, 1]))),
+        energy_j=energy if np.isfinite(energy) else None,
+        final_speed_mps=final_speed,
+        end_motion=motion,
+        timeout_kind=timeout_kind(result.reason, motion),
+    )

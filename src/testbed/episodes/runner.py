@@ -1,0 +1,214 @@
+"""Episodes: run B controllers on B worlds in lockstep and record their time histories."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from testbed.control.base import Controller, cap_speed
+from testbed.control.sensing import Observation, Sensor
+from testbed.episodes.result import REASONS, EpisodeResult, StallRule
+from testbed.sim.physics import make_backend
+from testbed.sim.physics.base import TeamState
+from testbed.sim.world import World
+
+# (time [s], state) -> (B, N, 2) targets; the default is each robot's own fixed target.
+TargetSource = Callable[[float, TeamState], np.ndarray]
+
+RUNAWAY_SPEED_FACTOR = 10.0  # a robot faster than this times its speed cap is a physics failure
+
+
+class _Histories:
+    """The time histories of B episodes of N robots, and how and when each ended."""
+
+    def __init__(self, cap_t: int, b_n: int, n_r: int) -> None:
+        self.pos = np.zeros((cap_t, b_n, n_r, 3))
+        self.cmd = np.zeros((cap_t, b_n, n_r, 2))
+        self.box = np.zeros((cap_t, b_n, 3))
+        self.quat = np.zeros((cap_t, b_n, 4))
+        self.dobs = np.zeros((cap_t, b_n, n_r))
+        self.dtgt = np.zeros((cap_t, b_n, n_r))
+        self.energy = np.zeros((cap_t, b_n))
+        self.end_step = np.full(b_n, -1)
+        self.reasons = [""] * b_n
+        self.active = np.ones(b_n, dtype=bool)
+
+    def end(self, hit: np.ndarray, reason: str, k: int) -> None:
+        """End the running episodes where ``hit`` holds, at step k (the first reason wins)."""
+        ended = hit & self.active
+        if ended.any():  # the usual case is none: skip the per-episode loop
+            for b in np.flatnonzero(ended):
+                self.reasons[b], self.end_step[b], self.active[b] = reason, k, False
+
+    def results(self, worlds: Sequence[World], physics: str, dt: float) -> list[EpisodeResult]:
+        """One result per world, each history cut at its episode's end."""
+        out = []
+        for b, w in enumerate(worlds):
+            e = int(self.end_step[b]) + 1
+            out.append(EpisodeResult(
+                scenario=w.scenario.name, physics=physics, reason=self.reasons[b],
+                time_s=(e - 1) * dt, t=np.arange(e) * dt, robot_pos=self.pos[:e, b].copy(),
+                commands=self.cmd[:e, b].copy(), box_pos=self.box[:e, b].copy(),
+                box_quat=self.quat[:e, b].copy(), obstacle_distance=self.dobs[:e, b].copy(),
+                target_distance=self.dtgt[:e, b].copy(), energy_j=self.energy[:e, b].copy(),
+            ))
+        return out
+
+
+class _Limits:
+    """Per-episode limits and constants of a batch, as (B, ...) arrays."""
+
+    def __init__(self, worlds: Sequence[World], dt: float) -> None:
+        self.max_time = np.array([w.scenario.limits.max_time_s for w in worlds])
+        self.tol = np.array([w.scenario.limits.target_tolerance_m for w in worlds])
+        self.thr = np.array([w.scenario.limits.collision_threshold_m for w in worlds])
+        self.vmax = np.array([w.scenario.robot.max_speed_mps for w in worlds])
+        self.goals = np.stack([w.scenario.team.target for w in worlds])
+        self.goal_centre = self.goals.mean(axis=1)  # (B, 2)
+        self.extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
+        self.half_cell = np.array([(w.tmap.dx / 2, w.tmap.dy / 2) for w in worlds])  # (B, 2)
+        # a robot on an obstacle cell is within its half diagonal of the cell's centre, so
+        # the cell test can add collisions only where that is more than the threshold
+        self.cell_test = bool((np.hypot(self.half_cell[:, 0], self.half_cell[:, 1])
+                               > self.thr).any())
+        self.max_steps = int(math.ceil(float(self.max_time.max()) / dt - 1e-9))
+
+
+def _broken(state: TeamState, h: _Histories, lim: _Limits, k: int, dt: float) -> np.ndarray:
+    """A state no healthy simulation reaches: a physics failure, a robot far faster than any
+    command, or a jump no such speed covers in one control period."""
+    speed = np.hypot(state.robot_vel[..., 0], state.robot_vel[..., 1])
+    fast = RUNAWAY_SPEED_FACTOR * lim.vmax[:, None]
+    broken = state.failed | (speed > fast).any(axis=1)
+    if k > 0:
+        jump = state.robot_pos[..., :2] - h.pos[k - 1, ..., :2]
+        broken |= (np.hypot(jump[..., 0], jump[..., 1]) > fast * dt).any(axis=1)
+    return broken
+
+
+def _collided(obs: Observation, lim: _Limits, live: np.ndarray, b_n: int) -> np.ndarray:
+    """Within the threshold of an obstacle cell's centre, or on the cell itself (which matters
+    only for cells wider than the threshold): the nearest centre of a point in a cell is that
+    cell's."""
+    collided = np.zeros(b_n, dtype=bool)
+    near = obs.obstacle_distance <= lim.thr[live, None]
+    if lim.cell_test:
+        off = np.abs(obs.obstacle - obs.position)  # NaN where the map has no obstacle
+        near |= ((off[..., 0] <= lim.half_cell[live, 0, None])
+                 & (off[..., 1] <= lim.half_cell[live, 1, None]))
+    collided[live] = near.any(axis=1)
+    return collided
+
+
+def _stalled(h: _Histories, stall: StallRule, steps: int, k: int, goal_centre: np.ndarray
+             ) -> np.ndarray:
+    centre, before = h.box[k, :, :2], h.box[k - steps, :, :2]
+    stuck = np.linalg.norm(centre - before, axis=-1) < stall.distance_m
+    if stall.progress_m is not None:
+        was = np.linalg.norm(before - goal_centre, axis=-1)
+        gain = was - np.linalg.norm(centre - goal_centre, axis=-1)
+        # close to the target, halving the distance counts as progress
+        stuck |= gain < np.minimum(stall.progress_m, 0.5 * was)
+    return stuck
+
+
+def _record(h: _Histories, k: int, state: TeamState, obs: Observation, broken: np.ndarray,
+            live: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Write step k's state into the histories (a broken episode keeps its last valid state,
+    not MuJoCo's reset) and return each robot's distance to its own final target."""
+    h.pos[k], h.box[k], h.quat[k] = state.robot_pos, state.box_pos, state.box_quat
+    bad = broken & h.active
+    if k > 0 and bad.any():
+        for arr in (h.pos, h.box, h.quat):
+            arr[k, bad] = arr[k - 1, bad]
+    h.dobs[k, live], h.energy[k] = obs.obstacle_distance, state.energy_j
+    # success is judged against each robot's own final target, whatever it steers to
+    gap = h.pos[k, ..., :2] - goals
+    err = np.hypot(gap[..., 0], gap[..., 1])
+    h.dtgt[k] = err
+    return err
+
+
+def run_episodes(worlds: Sequence[World], controller: Controller, physics: str = "mujoco",
+                 *, targets: TargetSource | None = None, stall: StallRule | None = None,
+                 exact_energy: bool = False, energy: bool = True,
+                 on_step: Callable[[int, int], None] | None = None) -> list[EpisodeResult]:
+    """Run one episode per world in lockstep with one controller call per control step.
+
+    The controller sees the robots of all running episodes at once (``obs.episode`` says
+    which), but computes each robot's command from its own observation row, so the teams
+    stay decentralized.
+
+    Termination, checked at every control step in this order: physics failure (a MuJoCo
+    warning, a non-finite state, or a robot faster than RUNAWAY_SPEED_FACTOR times its speed
+    cap or moving that far in one control period; the history then keeps the last valid
+    state), a robot off the map, a robot within the collision threshold of an obstacle cell's
+    centre or on such a cell, every robot within tolerance of its target (success), the
+    stall rule, the time limit. The loop has a step cap of ``ceil(max_time_s / control_dt_s)``.
+
+    Args:
+        worlds: One world per episode (the same World may appear several times).
+        controller: The controller, batched over episodes and robots.
+        physics: "mujoco" or "kinematic".
+        targets: Optional moving target source (e.g. planner waypoints); default: each
+            robot's own fixed target.
+        stall: Optional stall rule.
+        exact_energy: Integrate actuator work every physics step (MuJoCo).
+        energy: False skips the actuator work (MuJoCo; ``energy_j`` is then NaN).
+        on_step: Progress callback (step, max_steps).
+
+    Returns:
+        One result per world, in order.
+    """
+    backend = make_backend(physics, worlds, exact_energy=exact_energy, energy=energy)
+    b_n, n_r, dt = backend.n_episodes, backend.n_robots, backend.control_dt
+    lim = _Limits(worlds, dt)
+    h = _Histories(lim.max_steps + 1, b_n, n_r)
+    stall_steps = int(round(stall.window_s / dt)) if stall else 0
+    sensor = Sensor(worlds)
+    state = backend.reset()
+    live = np.arange(b_n)  # the episodes running at the start of this step
+    for k in range(lim.max_steps + 1):
+        t = k * dt
+        tgt = lim.goals if targets is None else targets(t, state)
+        # only the running episodes are observed (the rows of the others are never read)
+        obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live)
+        broken = _broken(state, h, lim, k, dt)
+        err = _record(h, k, state, obs, broken, live, lim.goals)
+        xy = state.robot_pos[..., :2]
+        on_map = ((xy >= 0.0) & (xy <= lim.extent[:, None, :])).all(axis=(1, 2))
+        h.end(broken, "physics", k)
+        h.end(~on_map, "out_of_map", k)
+        h.end(_collided(obs, lim, live, b_n), "collision", k)
+        h.end((err <= lim.tol[:, None]).all(axis=1), "success", k)
+        if stall_steps and k >= stall_steps:
+            h.end(_stalled(h, stall, stall_steps, k, lim.goal_centre), "stalled", k)  # type: ignore[arg-type]
+        h.end(t >= lim.max_time - 1e-9, "timeout", k)
+        if not h.active.any():
+            break
+        rows = np.flatnonzero(h.active)
+        cmd = np.zeros((b_n, n_r, 2))
+        # only the episodes still running are controlled (and pay for it)
+        raw = controller(obs if rows.size == live.size
+                         else obs.subset(np.searchsorted(live, rows)))
+        raw = np.where(np.isfinite(raw), raw, 0.0)  # a NaN or infinite command is no command
+        cmd[rows] = cap_speed(raw, lim.vmax[rows, None])
+        h.cmd[k] = cmd
+        state = backend.step(cmd, h.active)
+        live = rows
+        if on_step is not None:
+            on_step(k + 1, lim.max_steps)
+    backend.release()
+    return h.results(worlds, backend.name, dt)
+
+
+def run_episode(world: World, controller: Controller, physics: str = "mujoco",
+                **kwargs) -> EpisodeResult:
+    """Run a single episode (see `run_episodes`)."""
+    return run_episodes([world], controller, physics, **kwargs)[0]
+
+
+__all__ = ["REASONS", "EpisodeResult", "StallRule", "TargetSource", "run_episode",
+           "run_episodes"]

@@ -1,0 +1,1 @@
+"""Scenarios: the task (terrain, team, limits) as dataclasses, TOML files, generation, checks."""

@@ -1,0 +1,110 @@
+"""Random solvable transport scenarios on fBm maps (the benchmark's and training's maps)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from testbed._io import prepare_out_dir
+from testbed.errors import TestbedError
+from testbed.scenario.dump import to_toml
+from testbed.scenario.load import parse_scenario
+from testbed.scenario.reachability import ScenarioCheck, check_scenario_map
+from testbed.scenario.spec import GeneratorSpec, LimitsSpec, ObjectSpec, TraversabilitySpec
+from testbed.sim.layout import Pose2D, box_corners
+from testbed.sim.world import World, build_world
+
+
+@dataclass(frozen=True)
+class Generated:
+    """One accepted scenario.
+
+    Attributes:
+        seed: The seed it was drawn from.
+        world: Its built world (the scenario is ``world.scenario``).
+        check: Its map check (clearance, corridor, shortest paths).
+        tries: Draws it took.
+        doc: The scenario document, as a scenario file's TOML parses
+            (`testbed.scenario_toml.to_toml` writes it).
+    """
+
+    seed: int
+    world: World
+    check: ScenarioCheck
+    tries: int
+    doc: dict[str, Any] = field(repr=False, compare=False)
+
+
+def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
+    """The default object's corners (robot order of the paper's tables) about a centre."""
+    pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(box_corners(ObjectSpec().size_m))
+    return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
+
+
+def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
+    lo, hi = spec.margin_m, spec.size_m - spec.margin_m
+    while True:
+        a, b = rng.uniform(lo, hi, size=2), rng.uniform(lo, hi, size=2)
+        if np.linalg.norm(b - a) >= spec.min_distance_m:
+            break
+    return {
+        "name": name,
+        "terrain": {"source": "fbm", "size_m": spec.size_m, "resolution_m": spec.resolution_m,
+                    "seed": int(rng.integers(0, 2**31 - 1)), "hurst": spec.hurst,
+                    "relief_m": spec.relief_m, "cutoff_m": spec.cutoff_m},
+        "traversability": dict(TraversabilitySpec().__dict__),  # the paper's L and 3 deg
+        "team": {"initial": _square(a, rng.uniform(0.0, math.pi / 2)),
+                 "target": _square(b, rng.uniform(0.0, math.pi / 2))},
+        "limits": {**LimitsSpec().__dict__, "max_time_s": spec.max_time_s},
+    }
+
+
+def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
+    """Draw scenarios from ``seed`` until one is solvable, and return it.
+
+    A draw is an fBm map, a start and a target pose of the team (centres uniform on the map
+    inside the margin and at least ``min_distance_m`` apart, yaws uniform). It is accepted when
+    the robots fit the map's traversable cells (`build_world`), every robot has
+    ``clearance_m`` at the start and the target, a collision-free corridor joins them
+    (`check_scenario_map`), and (with ``blocked``) driving straight would collide. The same
+    seed always gives the same scenario.
+
+    Raises:
+        TestbedError: If no draw in ``max_tries`` is accepted.
+    """
+    spec = spec or GeneratorSpec()
+    rng = np.random.default_rng([int(seed), 0x5EED])
+    last_error = None
+    for tries in range(1, spec.max_tries + 1):
+        doc = _draw(rng, spec, f"gen-{seed}")
+        try:
+            world = build_world(parse_scenario(doc, Path.cwd()))
+        except TestbedError as exc:
+            last_error = exc
+            continue
+        chk = check_scenario_map(world)
+        if (chk.start_clearance_m >= spec.clearance_m and chk.goal_clearance_m >= spec.clearance_m
+                and chk.corridor_exists and not math.isinf(chk.shortest_ratio)
+                and (not spec.blocked or chk.straight_line_blocked(
+                    world.scenario.limits.collision_threshold_m))):
+            return Generated(seed=int(seed), world=world, check=chk, tries=tries, doc=doc)
+    why = f" (the last draw: {last_error})" if last_error is not None else ""
+    raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws{why}")
+
+
+def write_scenarios(first_seed: int, count: int, out: Path,
+                    spec: GeneratorSpec | None = None) -> list[Path]:
+    """Generate scenarios from seeds ``first_seed .. first_seed + count - 1`` and write each
+    as ``out/gen-<seed>.toml``, a scenario file that loads back to the same world."""
+    prepare_out_dir(out)
+    paths = []
+    for seed in range(first_seed, first_seed + count):
+        g = generate(seed, spec)
+        path = out / f"{g.doc['name']}.toml"
+        path.write_text(to_toml(g.doc), encoding="utf-8")
+        paths.append(path)
+    return paths

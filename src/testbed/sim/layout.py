@@ -1,0 +1,107 @@
+"""Where the robots sit on the object, and the object's start and goal poses (planar, rigid)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from testbed.errors import ScenarioError
+from testbed.scenario.spec import Scenario
+
+VERTEX_TOL_M = 0.02  # how far a listed position may be from the object's vertex [m]
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: centre (x, y) in [m] and yaw in [rad]."""
+
+    x: float
+    y: float
+    yaw: float
+
+    def apply(self, body_xy: np.ndarray) -> np.ndarray:
+        """World coordinates of body-frame points (..., 2)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        rot = np.array([[c, -s], [s, c]])
+        return body_xy @ rot.T + np.array([self.x, self.y])
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each robot sits on the object, and the object's start and goal poses.
+
+    Attributes:
+        offsets: (N, 2) robot positions in the object frame in [m] (the object's vertices).
+        start: Object pose at the start.
+        goal: Object pose at the goal.
+        start_residual_m: Largest distance between a listed start and its vertex, in [m].
+        goal_residual_m: Largest distance between a listed target and its vertex, in [m].
+    """
+
+    offsets: np.ndarray = field(repr=False)
+    start: Pose2D
+    goal: Pose2D
+    start_residual_m: float
+    goal_residual_m: float
+
+
+def _fit_pose(body: np.ndarray, world: np.ndarray) -> tuple[Pose2D, float]:
+    """Least-squares rigid planar transform body -> world (2-D Kabsch) and its max residual."""
+    bm, wm = body.mean(axis=0), world.mean(axis=0)
+    h = (body - bm).T @ (world - wm)
+    yaw = math.atan2(h[0, 1] - h[1, 0], h[0, 0] + h[1, 1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    centre = wm - rot @ bm
+    pose = Pose2D(float(centre[0]), float(centre[1]), yaw)
+    return pose, float(np.max(np.linalg.norm(pose.apply(body) - world, axis=1)))
+
+
+def box_corners(size_m: tuple[float, ...]) -> np.ndarray:
+    """(4, 2) plan-view corners of a box of the given size in its own frame in [m], in the
+    robot order of the paper's tables (front left, front right, back right, back left)."""
+    hx, hy = size_m[0] / 2, size_m[1] / 2
+    return np.array([[-hx, hy], [hx, hy], [hx, -hy], [-hx, -hy]])
+
+
+def object_vertices(scenario: Scenario) -> np.ndarray:
+    """(4, 2) plan-view corners of the scenario's box in its own frame in [m]."""
+    return box_corners(scenario.object.size_m)
+
+
+def build_layout(scenario: Scenario) -> Layout:
+    """Match the listed robot positions to the object's vertices.
+
+    Every injective assignment of robots to vertices is tried; the one whose rigid fit to the
+    start positions has the smallest residual wins, and must fit both the start and the target
+    positions to within 2 cm.
+
+    Raises:
+        ScenarioError: If the robots are not on distinct vertices of the declared object, at
+            the start or (in the same order) at the target.
+    """
+    verts = object_vertices(scenario)
+    initial, target = scenario.team.initial, scenario.team.target
+    n = initial.shape[0]
+    if n > len(verts):
+        raise ScenarioError(f"[team]: {n} robots but the box has only {len(verts)} vertices")
+    best: tuple[float, tuple[int, ...], Pose2D] | None = None
+    for perm in itertools.permutations(range(len(verts)), n):
+        pose, res = _fit_pose(verts[list(perm)], initial)
+        if best is None or res < best[0]:
+            best = (res, perm, pose)
+    assert best is not None
+    res, perm, start = best
+    size = "x".join(f"{v:g}" for v in scenario.object.size_m[:2])
+    if res > VERTEX_TOL_M:
+        raise ScenarioError(f"[team].initial: robots are not on the vertices of the {size} m "
+                            f"object (best fit is off by {res:.3f} m)")
+    offsets = verts[list(perm)]
+    goal, goal_res = _fit_pose(offsets, target)
+    if goal_res > VERTEX_TOL_M:
+        raise ScenarioError(f"[team].target: targets are not the vertices of the {size} m object "
+                            f"in the robots' order (best fit is off by {goal_res:.3f} m)")
+    return Layout(offsets, start, goal, res, goal_res)

@@ -1,0 +1,1 @@
+"""Terrain: elevation maps (synthetic, files, DEMs), traversability analysis, nearest obstacles."""

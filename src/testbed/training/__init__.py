@@ -1,0 +1,1 @@
+"""Training: the fitness over scenarios, executors, and the genetic algorithm with checkpoints."""

@@ -1,0 +1,61 @@
+"""Helpers the tests share: repository paths, a small scenario document, stand-in controllers."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO / "scenarios"
+SCENARIO_FILES = sorted(SCENARIO_DIR.glob("*.toml"))
+PAPER_SCENARIOS = ("train-1", "train-2", "test-1", "test-2", "test-3")
+MOLA_DEM = REPO / "tests" / "data" / "MOLA_R_KOROLEV_TIGHTEST.tif"  # tests/data/README.md
+
+FLAT: dict[str, Any] = {
+    "name": "flat",
+    "terrain": {"source": "features", "size_m": 30.0, "resolution_m": 0.5, "base": "flat"},
+    "traversability": {"patch_half_width": 2, "max_slope_deg": 3.0},
+    "team": {
+        "initial": [[4, 6], [6, 6], [6, 4], [4, 4]],
+        "target": [[21, 21], [21, 19], [19, 19], [19, 21]],
+    },
+    "limits": {"target_tolerance_m": 0.2, "collision_threshold_m": 1.0, "max_time_s": 60},
+}
+
+
+def flat() -> dict[str, Any]:
+    """A deep copy of the flat 30 m test scenario, to edit."""
+    return copy.deepcopy(FLAT)
+
+
+def save_history(path: Path, n: int = 10, **override: Any) -> Path:
+    """Write a history.npz of n samples of a still 4-robot team, with arrays overridden."""
+    arrays = {"t": np.arange(n) * 0.1, "robot_pos": np.zeros((n, 4, 3)),
+              "box_pos": np.zeros((n, 3)), "box_quat": np.tile([1.0, 0, 0, 0], (n, 1))}
+    np.savez(path, **{**arrays, **override})
+    return path
+
+
+@dataclass(frozen=True)
+class FixedCommands:
+    """Every robot gets a fixed world-frame command (B, N, 2) or (N, 2)."""
+
+    commands: np.ndarray
+    name: str = "fixed"
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        return np.broadcast_to(self.commands, obs.position.shape).copy()
+
+
+def one_line(capsys: Any, code: int, *fragments: str) -> str:
+    """The single stderr line of a CLI that exited with status 2, containing every fragment."""
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, err
+    assert len(err) == 1, err
+    for fragment in fragments:
+        assert fragment in err[0], err[0]
+    return err[0]

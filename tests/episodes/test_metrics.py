@@ -1,0 +1,212 @@
+"""Episode metrics: how a team moved before its episode ended, on analytic histories."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from testbed.episodes.metrics import (
+    END_WINDOW_S,
+    TRAPPED_PROGRESS_M,
+    end_motion,
+    episode_metrics,
+    timeout_kind,
+)
+from testbed.episodes.result import EpisodeResult
+
+from _support import SCENARIO_DIR
+
+SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # 2 m team, centred
+
+
+def _history(centre: np.ndarray, yaw: np.ndarray, dt: float, reason: str) -> EpisodeResult:
+    """An episode whose team's centre follows (T, 2) ``centre`` with box yaw (T,) [rad]."""
+    t = np.arange(centre.shape[0]) * dt
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (T, 2, 2)
+    pos = np.zeros((t.size, 4, 3))
+    pos[..., :2] = centre[:, None, :] + np.einsum("tij,nj->tni", rot, SQUARE)
+    quat = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=-1)
+    box = np.concatenate([centre, np.zeros((t.size, 1))], axis=1)
+    return EpisodeResult("synthetic", "kinematic", reason, float(t[-1]), t, pos,
+                         np.zeros((t.size, 4, 2)), box, quat, np.full((t.size, 4), 5.0),
+                         np.zeros((t.size, 4)), np.zeros(t.size))
+
+
+TARGETS = SQUARE + [100.0, 0.0]  # the targets' centre is (100, 0)
+
+
+def test_a_team_driving_at_its_target_is_slow_not_trapped() -> None:
+    """Straight at the target at 1 m/s for 60 s: the last 30 s bring it exactly 30 m closer."""
+    t = np.arange(601) * 0.1
+    res = _history(np.stack([t, 0 * t], axis=1), 0 * t, 0.1, "timeout")
+    e = end_motion(res, TARGETS)
+    assert e.window_s == pytest.approx(END_WINDOW_S)
+    assert e.progress_m == pytest.approx(30.0, abs=1e-9)
+    assert e.centre_travel_m == pytest.approx(30.0, abs=1e-9)
+    assert e.box_turn_deg == pytest.approx(0.0, abs=1e-9)
+    assert timeout_kind("timeout", e) == "slow"
+
+
+def test_a_team_spinning_in_place_is_trapped() -> None:
+    """Centre fixed, box turning at 20 deg/s (past +-180 deg): 600 deg in the last 30 s."""
+    t = np.arange(601) * 0.1
+    yaw = np.radians(20.0) * t
+    res = _history(np.tile([40.0, 3.0], (t.size, 1)), yaw, 0.1, "timeout")
+    e = end_motion(res, TARGETS)
+    assert e.progress_m == pytest.approx(0.0, abs=1e-9)
+    assert e.centre_travel_m == pytest.approx(0.0, abs=1e-9)
+    assert e.box_turn_deg == pytest.approx(600.0, rel=1e-9)
+    assert timeout_kind("timeout", e) == "trapped"
+    assert episode_metrics(res, _Team(SQUARE, TARGETS)).end_label == "timeout, trapped"
+
+
+def test_backing_away_is_negative_progress_and_the_threshold_is_strict() -> None:
+    t = np.arange(301) * 0.1  # 30 s: the whole episode is the window
+    away = _history(np.stack([-t, 0 * t], axis=1), 0 * t, 0.1, "timeout")
+    assert end_motion(away, TARGETS).progress_m == pytest.approx(-30.0, abs=1e-9)
+    just = _history(np.stack([t * TRAPPED_PROGRESS_M / 30.0, 0 * t], axis=1), 0 * t, 0.1,
+                    "timeout")
+    e = end_motion(just, TARGETS)
+    assert e.progress_m == pytest.approx(TRAPPED_PROGRESS_M, abs=1e-9)
+    assert timeout_kind("timeout", dataclasses.replace(e, progress_m=TRAPPED_PROGRESS_M)) == "slow"
+    below = math.nextafter(TRAPPED_PROGRESS_M, 0.0)
+    assert timeout_kind("timeout", dataclasses.replace(e, progress_m=below)) == "trapped"
+
+
+def test_short_episodes_use_all_of_it_and_other_ends_have_no_kind() -> None:
+    t = np.arange(51) * 0.1  # 5 s
+    res = _history(np.stack([t, 0 * t], axis=1), 0 * t, 0.1, "collision")
+    e = end_motion(res, TARGETS)
+    assert e.window_s == pytest.approx(5.0) and e.progress_m == pytest.approx(5.0)
+    assert timeout_kind("collision", e) is None
+    one = _history(np.zeros((1, 2)), np.zeros(1), 0.1, "collision")
+    assert end_motion(one, TARGETS).window_s == 0.0
+
+
+def test_the_shipped_controller_is_trapped_on_test_2() -> None:
+    """The known test-2 failure (tests/test_regression.py) is a trap, not a slow drive."""
+    from testbed.control.files import load_controller
+    from testbed.episodes.runner import run_episode
+    from testbed.scenario.load import load_scenario
+    from testbed.sim.world import build_world
+
+    world = build_world(load_scenario(SCENARIO_DIR / "test-2.toml"))
+    m = episode_metrics(run_episode(world, load_controller(None)[0], "mujoco"), world)
+    assert m.reason == "timeout" and m.timeout_kind == "trapped"
+    assert m.end_motion.centre_travel_m > m.end_motion.progress_m
+
+
+# --- analytic cases: a tilt of known roll and pitch, paths of known length --------------------
+
+
+def _qmul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of (w, x, y, z) quaternions, written out (no library)."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.array([pw * qw - px * qx - py * qy - pz * qz,
+                     pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx,
+                     pw * qz + px * qy - py * qx + pz * qw])
+
+
+def _tilted(yaw: float, axis_deg: float, tilt: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box turned by ``yaw`` about z, then tilted by ``tilt`` about the horizontal body axis
+    at ``axis_deg`` from its x axis; returns its quaternion and the exact (roll, pitch, yaw).
+
+    The rotation is R = Rz(yaw) M with M = cos t I + sin t [u]x + (1 - cos t) u u^T about
+    u = (cos a, sin a, 0). Rz leaves the bottom row alone, so M's gives the 3-2-1 angles:
+    sin(pitch) = -M20 = u_y sin t, tan(roll) = M21 / M22 = u_x sin t / cos t; and
+    yaw = yaw + atan2(M10, M00) with M00 = cos t + (1 - cos t) u_x^2, M10 = (1 - cos t) u_x u_y.
+    """
+    a = math.radians(axis_deg)
+    ux, uy = math.cos(a), math.sin(a)
+    q_tilt = np.array([math.cos(tilt / 2), ux * math.sin(tilt / 2), uy * math.sin(tilt / 2), 0])
+    q_yaw = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+    c, s = math.cos(tilt), math.sin(tilt)
+    roll = math.atan2(ux * s, c)
+    pitch = math.asin(uy * s)
+    extra = math.atan2((1 - c) * ux * uy, c + (1 - c) * ux * ux)
+    return _qmul(q_yaw, q_tilt), np.array([roll, pitch, yaw + extra])
+
+
+@pytest.mark.parametrize(("yaw_deg", "axis_deg", "tilt_deg"),
+                         [(0.0, 0.0, 3.0), (0.0, 90.0, 3.0), (37.0, 45.0, 4.0),
+                          (-120.0, 30.0, 2.5), (75.0, -60.0, 10.0)])
+def test_roll_pitch_yaw_of_a_known_tilt(yaw_deg: float, axis_deg: float, tilt_deg: float
+                                        ) -> None:
+    """ZYX (3-2-1) angles of a tilt about a horizontal axis, at non-zero yaw: roll about the
+    body's x axis, pitch about its y axis, exact to rounding (an XYZ order, a swap or a
+    factor would be off by far more)."""
+    from testbed.sim.rotations import quat_to_rpy
+
+    quat, rpy = _tilted(math.radians(yaw_deg), axis_deg, math.radians(tilt_deg))
+    got = quat_to_rpy(quat)
+    assert abs(got[0] - rpy[0]) < 1e-12 and abs(got[1] - rpy[1]) < 1e-12
+    assert abs(math.remainder(got[2] - rpy[2], 2 * math.pi)) < 1e-12
+
+
+class _Team:
+    """The part of a World that `episode_metrics` reads."""
+
+    def __init__(self, initial: np.ndarray, target: np.ndarray) -> None:
+        team = type("TeamSpec", (), {"initial": initial, "target": target})
+        self.scenario = type("Scenario", (), {"team": team})
+
+
+def _episode(robot_pos: np.ndarray, box_quat: np.ndarray, obstacle: np.ndarray,
+             energy: np.ndarray | None = None, dt: float = 0.1) -> EpisodeResult:
+    t = np.arange(robot_pos.shape[0]) * dt
+    n = robot_pos.shape[1]
+    return EpisodeResult("analytic", "mujoco", "success", float(t[-1]), t, robot_pos,
+                         np.zeros((t.size, n, 2)), robot_pos.mean(axis=1), box_quat, obstacle,
+                         np.zeros((t.size, n)),
+                         np.zeros(t.size) if energy is None else energy)
+
+
+def test_metrics_of_a_known_episode() -> None:
+    """Three samples of four robots: planar path lengths (the robots also climb), the
+    largest roll and pitch of the simulated box (in the middle sample, at yaw 40 deg), the
+    smallest obstacle distance of any robot at any sample, the final errors and speed."""
+    start = SQUARE + [10.0, 0.0]
+    pos = np.zeros((3, 4, 3))
+    pos[0, :, :2] = start
+    pos[1, :, :2] = start + [3.0, 0.0]  # 3 m east ...
+    pos[2, :, :2] = start + [3.0, 4.0]  # ... then 4 m north
+    pos[1, :, 2], pos[2, :, 2] = 4.0, 9.0  # and they climb: a 3-D length would differ
+    q_mid, rpy_mid = _tilted(math.radians(40.0), 30.0, math.radians(2.5))
+    level = np.array([1.0, 0.0, 0.0, 0.0])
+    small = _tilted(0.0, -20.0, math.radians(0.5))[0]
+    quat = np.stack([level, q_mid, small])
+    obstacle = np.array([[5.0, 6.0, 7.0, 8.0], [4.0, 2.5, 9.0, 3.0], [6.0, 6.0, 6.0, 6.0]])
+    target = start + [3.0, 4.2]
+    energy = np.array([0.0, 40.0, 100.0])
+    m = episode_metrics(_episode(pos, quat, obstacle, energy), _Team(start, target))
+    assert m.path_length_m == pytest.approx([7.0] * 4, abs=1e-12)  # planar: 3 + 4
+    assert m.path_length_total_m == pytest.approx(28.0, abs=1e-12)
+    assert m.straight_line_total_m == pytest.approx(4 * math.hypot(3.0, 4.2), abs=1e-12)
+    assert m.path_ratio == pytest.approx(28.0 / (4 * math.hypot(3.0, 4.2)), rel=1e-12)
+    assert m.max_abs_roll_deg == pytest.approx(abs(math.degrees(rpy_mid[0])), abs=1e-10)
+    assert m.max_abs_pitch_deg == pytest.approx(abs(math.degrees(rpy_mid[1])), abs=1e-10)
+    assert m.max_abs_roll_deg > 1.5 * m.max_abs_pitch_deg  # they cannot be swapped
+    assert m.min_obstacle_distance_m == 2.5  # robot 2 in the middle sample
+    assert m.final_error_m == pytest.approx([0.2] * 4, abs=1e-12)
+    np.testing.assert_allclose(m.final_position_m, start + [3.0, 4.0], rtol=0, atol=1e-12)
+    assert m.final_speed_mps == pytest.approx(40.0, abs=1e-9)  # 4 m in 0.1 s
+    assert m.energy_j == 100.0
+    assert m.time_s == pytest.approx(0.2)
+    assert m.success and not m.collided
+
+
+def test_path_lengths_are_planar_and_per_robot() -> None:
+    from testbed.episodes.metrics import path_lengths
+
+    pos = np.zeros((4, 2, 3))
+    pos[:, 0, 0] = [0.0, 1.0, 1.0, 4.0]  # robot 1: 1 m, then 3 m along x
+    pos[:, 1, 1] = [0.0, -2.0, 0.0, 0.0]  # robot 2: 2 m down and back
+    pos[:, :, 2] = np.arange(4)[:, None] * 10.0  # both climb 30 m
+    np.testing.assert_allclose(path_lengths(pos), [4.0, 4.0], rtol=0, atol=1e-12)
+    assert path_lengths(pos[:1]).tolist() == [0.0, 0.0]  # one sample: no path

@@ -1,0 +1,163 @@
+"""Tests of the serial, process and Ray chunk executors."""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from testbed.errors import ExecutorError
+from testbed.training.executors import (
+    EXECUTOR_NAMES,
+    Executor,
+    ProcessExecutor,
+    RayExecutor,
+    SerialExecutor,
+    make_executor,
+)
+from testbed.training.ga.config import Evaluation, GAConfig, GAResult
+from testbed.training.ga.loop import run_ga
+
+N_GENES = 8
+CONFIG = GAConfig(population=12, generations=6, stall_generations=50, seed=7)
+HAVE_RAY = importlib.util.find_spec("ray") is not None
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Picklable chunk fitness: squared distance to a point plus an L1 penalty."""
+
+    centre: float = 0.3
+
+    def __call__(self, chunk: np.ndarray) -> list[Evaluation]:
+        diff = np.asarray(chunk) - self.centre
+        return [
+            Evaluation.from_terms(
+                {"distance": float(np.sum(d * d)), "penalty": 0.1 * float(np.mean(np.abs(d)))}
+            )
+            for d in diff
+        ]
+
+
+def scaled_sum(chunk: np.ndarray, factor: float) -> list[float]:
+    return [factor * float(row.sum()) for row in chunk]
+
+
+def fail(chunk: np.ndarray) -> list[float]:
+    raise ZeroDivisionError("boom")
+
+
+def _chunks() -> list[np.ndarray]:
+    return [np.full((k, 3), float(k)) for k in (1, 2, 3, 4, 5)]
+
+
+def _expected() -> list[list[float]]:
+    return [scaled_sum(c, 2.0) for c in _chunks()]
+
+
+@pytest.fixture(scope="module")
+def serial_result() -> GAResult:
+    return run_ga(CONFIG, N_GENES, Sphere())
+
+
+@pytest.fixture(scope="module")
+def process_executor() -> Iterator[ProcessExecutor]:
+    with ProcessExecutor(n_workers=2) as executor:
+        yield executor
+
+
+@pytest.fixture(scope="session")
+def ray_executor() -> Iterator[RayExecutor]:
+    if not HAVE_RAY:
+        pytest.skip("ray is not installed (pip install 'testbed[ray]')")
+    import ray.cloudpickle
+
+    # Ray workers cannot import this test module, so ship its functions by value.
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    executor = RayExecutor(n_workers=2)
+    try:
+        yield executor
+    finally:
+        executor.close()
+        ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def _assert_same(a: GAResult, b: GAResult) -> None:
+    assert np.array_equal(a.best_genome, b.best_genome)
+    assert a.best_evaluation == b.best_evaluation
+    assert [r.best_fitness for r in a.history] == [r.best_fitness for r in b.history]
+
+
+def test_serial_executor() -> None:
+    executor = SerialExecutor()
+    assert isinstance(executor, Executor)
+    assert executor.n_workers == 1
+    assert executor.map_chunks(functools.partial(scaled_sum, factor=2.0), _chunks()) == _expected()
+    assert executor.map_chunks(len, []) == []
+    with executor:
+        pass
+
+
+def test_process_executor_preserves_order(process_executor: ProcessExecutor) -> None:
+    assert isinstance(process_executor, Executor)
+    assert process_executor.n_workers == 2
+    fn = functools.partial(scaled_sum, factor=2.0)
+    assert process_executor.map_chunks(fn, _chunks()) == _expected()
+    assert process_executor.map_chunks(fn, []) == []
+    with pytest.raises(ZeroDivisionError, match="boom"):
+        process_executor.map_chunks(fail, _chunks())
+
+
+def test_process_executor_same_ga_result(
+    process_executor: ProcessExecutor, serial_result: GAResult
+) -> None:
+    _assert_same(run_ga(CONFIG, N_GENES, Sphere(), executor=process_executor), serial_result)
+
+
+def test_process_executor_validation_and_close() -> None:
+    with pytest.raises(ValueError, match="mp_context"):
+        ProcessExecutor(mp_context="teleport")
+    with pytest.raises(ValueError, match="n_workers"):
+        ProcessExecutor(n_workers=0)
+    executor = ProcessExecutor(n_workers=1)
+    executor.close()
+    with pytest.raises(ExecutorError, match="closed"):
+        executor.map_chunks(len, [[1]])
+
+
+def test_make_executor() -> None:
+    assert EXECUTOR_NAMES == ("serial", "process", "ray")
+    assert isinstance(make_executor("serial"), SerialExecutor)
+    with make_executor("Process", n_workers=3) as executor:
+        assert isinstance(executor, ProcessExecutor) and executor.n_workers == 3
+    with pytest.raises(ValueError, match="serial, process, ray"):
+        make_executor("dask")
+
+
+def test_ray_missing_gives_install_hint(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` raise ImportError
+    with pytest.raises(ExecutorError, match=r"pip install 'testbed\[ray\]'"):
+        RayExecutor()
+    with pytest.raises(ExecutorError, match="testbed"):
+        make_executor("ray")
+
+
+@pytest.mark.ray
+def test_ray_executor_preserves_order(ray_executor: RayExecutor) -> None:
+    assert isinstance(ray_executor, Executor)
+    assert ray_executor.n_workers == 2
+    fn = functools.partial(scaled_sum, factor=2.0)
+    assert ray_executor.map_chunks(fn, _chunks()) == _expected()
+    assert ray_executor.map_chunks(fn, []) == []
+    with pytest.raises(ZeroDivisionError, match="boom"):
+        ray_executor.map_chunks(fail, _chunks())
+
+
+@pytest.mark.ray
+def test_ray_executor_same_ga_result(ray_executor: RayExecutor, serial_result: GAResult) -> None:
+    _assert_same(run_ga(CONFIG, N_GENES, Sphere(), executor=ray_executor), serial_result)
