@@ -10,7 +10,7 @@ import pytest
 from _support import REPO
 
 SRC = REPO / "src" / "testbed"
-COMMANDS = {f"testbed.{c}" for c in ("train", "evaluate", "report", "render", "map", "sweep",
+COMMANDS = {f"testbed.{c}" for c in ("train", "evaluate", "report", "render", "map", "benchmark",
                                      "generate")}
 
 

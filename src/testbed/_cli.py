@@ -10,7 +10,6 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
-from dataclasses import fields
 from pathlib import Path
 from typing import NoReturn
 
@@ -143,15 +142,19 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                        help=f"{what} (default {default:g})")
     g.add_argument("--unblocked", dest="gen_unblocked", action="store_true",
                    help="also accept scenarios where driving straight does not collide")
+    g.add_argument("--turns-deg", dest="gen_turns_deg", type=finite_float, nargs="+",
+                   default=(), metavar="DEG",
+                   help="turn the team by one of these between start and target (default: "
+                        "each yaw drawn on its own)")
 
 
 def generator_spec(p: argparse.ArgumentParser, args: argparse.Namespace) -> GeneratorSpec:
     """The `GeneratorSpec` of options added by `add_generator_options`; a bad one is a usage
     error (one line, exit status 2)."""
-    assert {f.name for f in fields(GeneratorSpec)} == {*_GENERATOR_HELP, "blocked"}
     try:
         return GeneratorSpec(**{name: getattr(args, f"gen_{name}") for name in _GENERATOR_HELP},
-                             blocked=not args.gen_unblocked)
+                             blocked=not args.gen_unblocked,
+                             turns_deg=tuple(args.gen_turns_deg))
     except ValueError as exc:
         p.error(f"generated maps: {exc}")
 

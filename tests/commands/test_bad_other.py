@@ -1,4 +1,4 @@
-"""render, sweep and the scripts: bad input gives one line and exit status 2."""
+"""render and the scripts: bad input gives one line and exit status 2."""
 
 from __future__ import annotations
 
@@ -9,16 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from testbed import sweep as sweep_cli
-
-from _support import REPO, one_line, save_history
-
-
-@pytest.mark.parametrize("argv", [["--maps", "0"], ["--seed", "-5"], ["--physics", "bogus"]])
-def test_bad_sweep_option(tmp_path, capsys, argv: list[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        sweep_cli.main([*argv, "--out", str(tmp_path / "s")])
-    one_line(capsys, exc.value.code, argv[0])
+from _support import REPO, save_history
 
 
 def _render(args: list[str]) -> subprocess.CompletedProcess:

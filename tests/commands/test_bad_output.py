@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from testbed import benchmark as benchmark_cli
 from testbed import evaluate as evaluate_cli
 from testbed import map as map_cli
-from testbed import sweep as sweep_cli
 from testbed import train as train_cli
 
 from _support import one_line
@@ -36,7 +36,8 @@ def test_unwritable_output_fails_before_the_episodes(write_scenario, flat_doc, t
     assert not ran
 
 
-@pytest.mark.parametrize("main", [evaluate_cli.main, map_cli.main, sweep_cli.main, train_cli.main])
+@pytest.mark.parametrize("main", [evaluate_cli.main, map_cli.main, benchmark_cli.main,
+                                  train_cli.main])
 def test_an_empty_output_path_is_refused(tmp_path, capsys, monkeypatch, main) -> None:
     """--out "" would write into the current directory."""
     monkeypatch.chdir(tmp_path)

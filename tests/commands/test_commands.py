@@ -155,7 +155,7 @@ print(" ".join(m for m in {heavy!r} if m in sys.modules))
 """
 
 
-@pytest.mark.parametrize("name", ["map", "evaluate", "report", "render", "sweep", "generate",
+@pytest.mark.parametrize("name", ["map", "evaluate", "report", "render", "benchmark", "generate",
                                   "train"])
 def test_help_imports_no_numerics(name: str) -> None:
     """``--help`` (and a usage error) comes back at once: no command imports MuJoCo, NumPy

@@ -81,7 +81,7 @@ def _obs(d_t, a_t, d_o, a_o, heading=None) -> Observation:
                        target_angle=np.asarray(a_t, dtype=float).reshape(shape),
                        obstacle=pos, obstacle_distance=np.asarray(d_o, dtype=float).reshape(shape),
                        obstacle_angle=np.asarray(a_o, dtype=float).reshape(shape),
-                       episode=np.arange(1))
+                       episode=np.arange(1), time_s=np.zeros(1))
 
 
 def test_speed_reaches_zero_at_the_target() -> None:
@@ -129,14 +129,14 @@ def test_batched_genomes_drive_their_own_episodes() -> None:
     ctrl = GFSController(pop)
     obs = _obs(np.tile([12.0, 3.0], 3)[:6], np.zeros(6), np.full(6, 2.0), np.full(6, 0.5))
     fields = {k: v.reshape(3, 2, *v.shape[2:]) for k, v in obs.__dict__.items()
-              if k != "episode"}
-    obs = Observation(**fields, episode=np.arange(3))
+              if k not in ("episode", "time_s")}
+    obs = Observation(**fields, episode=np.arange(3), time_s=np.zeros(3))
     cmd = ctrl(obs)
     for e in range(3):
         single = GFSController(pop[e])
         sub = obs.subset(np.array([e]))
         np.testing.assert_array_equal(cmd[e], single(Observation(
-            **{**sub.__dict__, "episode": np.arange(1)}))[0])
+            **{**sub.__dict__, "episode": np.arange(1), "time_s": np.zeros(1)}))[0])
     # a subset of the episodes (the ones still running) gets bitwise the same commands
     part = ctrl(obs.subset(np.array([0, 2])))
     np.testing.assert_array_equal(part, cmd[[0, 2]])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -15,7 +14,6 @@ from testbed.scenario.load import load_scenario
 from testbed.scenario.reachability import check_scenario_map
 from testbed.scenario.spec import GeneratorSpec
 from testbed.sim.world import build_world
-from testbed.sweep import main
 
 # relief is peak to peak over the map: a smaller map needs less for the same slopes
 SMALL = GeneratorSpec(size_m=40.0, relief_m=0.6, min_distance_m=20.0, margin_m=5.0,
@@ -89,13 +87,6 @@ def test_generator_options_reach_the_scenarios(tmp_path) -> None:
     assert [p.name for p in sorted(tmp_path.glob("*.toml"))] == ["gen-3.toml", "gen-4.toml"]
     assert (tmp_path / "gen-3.toml").read_text() == to_toml(generate(3, SMALL).doc)
     assert load_scenario(tmp_path / "gen-4.toml").limits.max_time_s == 60.0
-    sweep_argv = ["--maps", "1", "--seed", "3", "--physics", "kinematic", "--controller", "apf",
-                  "--out", str(tmp_path / "sweep"), *argv[:10]]
-    assert main(sweep_argv) == 0
-    doc = json.loads((tmp_path / "sweep" / "sweep.json").read_text())
-    assert doc["generator"] == {**SMALL.__dict__}
-    terrain = generate(3, SMALL).world.scenario.terrain
-    assert doc["episodes"]["apf"][0]["terrain_seed"] == terrain.fbm.seed
 
 
 def test_unblocked_scenarios_may_have_a_clear_straight_path() -> None:
@@ -114,3 +105,15 @@ def test_bad_generator_settings_are_refused() -> None:
                 {"clearance_m": -0.5}, {"size_m": float("nan")}):
         with pytest.raises(ValueError):
             GeneratorSpec(**bad)
+
+
+def test_every_generator_field_has_an_option() -> None:
+    import argparse
+    from dataclasses import fields
+
+    from testbed._cli import add_generator_options
+
+    p = argparse.ArgumentParser()
+    add_generator_options(p)
+    dests = {a.dest.removeprefix("gen_") for a in p._actions if a.dest.startswith("gen_")}
+    assert dests == {f.name for f in fields(GeneratorSpec)} - {"blocked"} | {"unblocked"}

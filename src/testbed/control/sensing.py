@@ -38,6 +38,8 @@ class Observation:
         episode: (B,) index of each row's episode in the whole batch (rows may be a subset,
             e.g. only the episodes still running); controllers with per-episode parameters
             use it to pick theirs.
+        time_s: (B,) the episode's time in [s] (every robot has a clock; a plan-following
+            controller reads it).
     """
 
     position: np.ndarray
@@ -50,6 +52,7 @@ class Observation:
     obstacle_distance: np.ndarray
     obstacle_angle: np.ndarray
     episode: np.ndarray
+    time_s: np.ndarray
 
     def subset(self, rows: np.ndarray) -> Observation:
         """The observation of some episodes only (rows of the batch)."""
@@ -77,7 +80,7 @@ class Sensor:
         self.heading: np.ndarray | None = None
 
     def observe(self, state: TeamState, targets: np.ndarray,
-                rows: np.ndarray | None = None) -> Observation:
+                rows: np.ndarray | None = None, time_s: float = 0.0) -> Observation:
         """Inputs of every robot from its own state.
 
         Args:
@@ -86,6 +89,7 @@ class Sensor:
             rows: Optional sorted episode indices to observe (the episodes still running);
                 the observation then covers only them (``episode`` says which), and only
                 their headings are updated. Each row's values are the same either way.
+            time_s: The episodes' time in [s].
         """
         pos = state.robot_pos[..., :2]
         vel = state.robot_vel
@@ -114,4 +118,5 @@ class Sensor:
             obstacle_distance=obs_dist,
             obstacle_angle=relative_angle(heading, ovec),
             episode=rows,
+            time_s=np.full(rows.shape, float(time_s)),
         )

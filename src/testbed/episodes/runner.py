@@ -174,7 +174,7 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         t = k * dt
         tgt = lim.goals if targets is None else targets(t, state)
         # only the running episodes are observed (the rows of the others are never read)
-        obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live)
+        obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live, t)
         broken = _broken(state, h, lim, k, dt)
         err = _record(h, k, state, obs, broken, live, lim.goals)
         xy = state.robot_pos[..., :2]

@@ -1,1 +1,1 @@
-"""Results: metrics files, the paper's figures, videos, the report, the sweep and the goldens."""
+"""Results: metrics files, the paper's figures, videos, the report, the benchmark, goldens."""

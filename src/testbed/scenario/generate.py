@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,14 +52,17 @@ def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
         a, b = rng.uniform(lo, hi, size=2), rng.uniform(lo, hi, size=2)
         if np.linalg.norm(b - a) >= spec.min_distance_m:
             break
+    terrain = {"source": "fbm", "size_m": spec.size_m, "resolution_m": spec.resolution_m,
+               "seed": int(rng.integers(0, 2**31 - 1)), "hurst": spec.hurst,
+               "relief_m": spec.relief_m, "cutoff_m": spec.cutoff_m}
+    yaw_a, yaw_b = rng.uniform(0.0, math.pi / 2), rng.uniform(0.0, math.pi / 2)
+    if spec.turns_deg:  # drawn after the rest, so that specs without turns draw as before
+        yaw_b = yaw_a + math.radians(spec.turns_deg[int(rng.integers(len(spec.turns_deg)))])
     return {
         "name": name,
-        "terrain": {"source": "fbm", "size_m": spec.size_m, "resolution_m": spec.resolution_m,
-                    "seed": int(rng.integers(0, 2**31 - 1)), "hurst": spec.hurst,
-                    "relief_m": spec.relief_m, "cutoff_m": spec.cutoff_m},
+        "terrain": terrain,
         "traversability": dict(TraversabilitySpec().__dict__),  # the paper's L and 3 deg
-        "team": {"initial": _square(a, rng.uniform(0.0, math.pi / 2)),
-                 "target": _square(b, rng.uniform(0.0, math.pi / 2))},
+        "team": {"initial": _square(a, yaw_a), "target": _square(b, yaw_b)},
         "limits": {**LimitsSpec().__dict__, "max_time_s": spec.max_time_s},
     }
 
@@ -94,6 +98,29 @@ def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
             return Generated(seed=int(seed), world=world, check=chk, tries=tries, doc=doc)
     why = f" (the last draw: {last_error})" if last_error is not None else ""
     raise TestbedError(f"seed {seed}: no solvable scenario in {spec.max_tries} draws{why}")
+
+
+BENCHMARK_SEED = 5000  # the benchmark's first map (its maps: 5000, 5001, ...)
+TRAINING_SEED = 20000  # the training maps' first seed, far from the benchmark's
+TURNS_DEG = (0.0, 45.0, -45.0, 90.0, -90.0)
+
+
+def varied_spec(seed: int, base: GeneratorSpec | None = None) -> GeneratorSpec:
+    """A generator spec with its own terrain statistics and turns, drawn from ``seed``.
+
+    Hurst exponent 0.78-0.90 and relief 1.1-1.8 m per 100 m of map (about 5-30% obstacles),
+    the team turned by 0, +-45 or +-90 deg between start and target, at least half the map's
+    side apart, and 3 s per metre of side to arrive (300 s on 100 m): a spread like that of
+    maps users bring, for the benchmark and training. ``base`` gives the map's size and the
+    rest.
+    """
+    base = base or GeneratorSpec()
+    rng = np.random.default_rng([int(seed), 0xBE7C])
+    scale = base.size_m / 100.0
+    return dataclasses.replace(base, hurst=float(rng.uniform(0.78, 0.90)),
+                               relief_m=float(rng.uniform(1.1, 1.8)) * scale,
+                               min_distance_m=0.5 * base.size_m, max_time_s=3.0 * base.size_m,
+                               turns_deg=TURNS_DEG)
 
 
 def write_scenarios(first_seed: int, count: int, out: Path,

@@ -229,6 +229,8 @@ class GeneratorSpec:
             episode tests obstacle avoidance.
         max_time_s: Episode time limit in [s].
         max_tries: Draws per scenario before giving up.
+        turns_deg: If given, the target yaw is the start yaw turned by one of these, drawn
+            uniformly (else it is drawn on its own, in [0, 90) deg).
     """
 
     size_m: float = 100.0
@@ -242,8 +244,12 @@ class GeneratorSpec:
     blocked: bool = True
     max_time_s: float = 200.0
     max_tries: int = 100
+    turns_deg: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "turns_deg", tuple(float(v) for v in self.turns_deg))
+        if not all(math.isfinite(v) for v in self.turns_deg):
+            raise ValueError(f"turns_deg must be finite, got {self.turns_deg}")
         for name, value in self.__dict__.items():
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value}")

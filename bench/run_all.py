@@ -1,0 +1,80 @@
+"""Run every benchmark of BENCHMARKS.md, one after the other, and print their tables.
+
+Run: ``python bench/run_all.py [--quick] [--only NAME ...] [--out bench.md]``. Each benchmark
+runs in its own process (so that one's caches and threads do not touch the next), with the
+machine and the versions printed first, as every table of BENCHMARKS.md states them.
+``--quick`` runs the short variants (for a smoke test; the tables of BENCHMARKS.md use the
+defaults). The whole default run takes about 10 minutes on 2 vCPUs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+# name -> (script, default arguments, quick arguments)
+BENCHMARKS = {
+    "traversability": ("bench_traversability.py", [], ["--size", "501", "--repeat", "2"]),
+    "episode": ("bench_episode.py", ["--batch", "1", "16", "64"], ["--batch", "1", "--repeat",
+                                                                   "1"]),
+    "fis": ("bench_fis.py", [], ["--seconds", "0.2", "--skfuzzy-rows", "20"]),
+    "training": ("bench_training.py", ["--generations", "2"], ["--generations", "0",
+                                                               "--population", "8"]),
+    "generation": ("bench_generation.py", [], ["--genomes", "5"]),
+    "executors": ("bench_executors.py", [], ["--generations", "0"]),
+}
+
+
+def machine() -> str:
+    """One line on the machine and the versions that decide the numbers."""
+    sys.path.insert(0, str(HERE.parent / "src"))
+    from testbed._repo import package_versions
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = ", ".join(f"{k} {v}" for k, v in package_versions().items())
+    return f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}; {versions}"
+
+
+def main() -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="the short variants (a smoke test)")
+    p.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), default=None)
+    p.add_argument("--out", type=Path, default=None, help="also write everything here")
+    args = p.parse_args()
+    parts = [f"machine: {machine()}", ""]
+    print(parts[0], flush=True)
+    failed = 0
+    for name in args.only or BENCHMARKS:
+        script, default, quick = BENCHMARKS[name]
+        cmd = [sys.executable, str(HERE / script), *(quick if args.quick else default)]
+        shown = " ".join(["python", f"bench/{script}", *cmd[2:]])
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        took = time.perf_counter() - t0
+        block = [f"## {name}: `{shown}` ({took:.0f} s)", "", proc.stdout.rstrip(), ""]
+        if proc.returncode != 0:
+            failed += 1
+            block += ["FAILED:", proc.stderr.strip()[-2000:], ""]
+        parts += block
+        print("\n".join(block), flush=True)
+    if args.out is not None:
+        args.out.write_text("\n".join(parts) + "\n")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

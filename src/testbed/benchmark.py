@@ -1,0 +1,98 @@
+"""CLI: ``python -m testbed.benchmark``: controllers and the planner on many maps, in MuJoCo."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from testbed._cli import ArgParser, int_at_least, path_arg, progress_bar, run_cli
+from testbed.sim.physics import BACKENDS
+from testbed.training.executors import EXECUTOR_NAMES
+
+_GUIDED_FILE = "controller_guided.json"  # a planner-guided GFS, when models/ ships one
+
+
+def _controller(text: str) -> tuple[str, str]:
+    name, sep, source = text.partition("=")
+    if not sep or not name.strip() or not source.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=FILE (or NAME=apf)")
+    return name.strip(), source.strip()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point."""
+    p = ArgParser(prog="python -m testbed.benchmark", description=__doc__)
+    p.add_argument("--maps", type=int_at_least(0), default=100,
+                   help="generated maps (default 100; seeds from --seed on)")
+    p.add_argument("--seed", type=int_at_least(0), default=5000, help="the first map's seed")
+    p.add_argument("--scenario", type=path_arg, action="append", default=[],
+                   help="a scenario file that counts as a map too (repeatable)")
+    p.add_argument("--controller", type=_controller, action="append", default=[],
+                   metavar="NAME=FILE",
+                   help="a controller to run (repeatable; FILE may be 'apf', a controller "
+                        "file, or guided:FILE, that GFS steered along each map's plan; "
+                        "default: gfs-reactive (models/controller.json), gfs-guided (models/"
+                        "controller_guided.json, or the reactive one guided) and apf)")
+    p.add_argument("--physics", choices=BACKENDS, default="mujoco")
+    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
+    p.add_argument("--workers", type=int_at_least(1), default=None)
+    p.add_argument("--chunk", type=int_at_least(1), default=8, help="maps per lockstep batch")
+    p.add_argument("--out", type=path_arg, required=True, help="output directory (a rerun "
+                   "with the same settings resumes)")
+    args = p.parse_args(argv)
+
+    def body() -> int:
+        from testbed import _repo
+        from testbed._io import prepare_out_dir
+        from testbed.control.files import load_controller
+        from testbed.errors import TestbedError
+        from testbed.results.benchmark import GUIDED, BenchmarkSettings, run_benchmark
+        from testbed.sim.world import load_world
+        from testbed.training.executors import make_executor
+
+        controllers = list(args.controller)
+        if not controllers:
+            reactive = str(_repo.models_dir() / "controller.json")
+            guided = _repo.models_dir() / _GUIDED_FILE
+            controllers = [("gfs-reactive", reactive),
+                           ("gfs-guided", GUIDED + str(guided if guided.exists() else reactive)),
+                           ("apf", "apf")]
+        names = [n for n, _ in controllers]
+        if len(set(names)) != len(names) or "planner" in names or "map" in names:
+            raise TestbedError(f"--controller names must differ and not be 'planner' or "
+                               f"'map', got {', '.join(names)}")
+        for _, source in controllers:
+            load_controller(source.removeprefix(GUIDED))  # every file loads, before any episode
+        scenarios = tuple(str(s.resolve()) for s in args.scenario)
+        for s in scenarios:
+            load_world(s)  # and every scenario builds
+        if args.maps == 0 and not scenarios:
+            raise TestbedError("nothing to run: --maps 0 and no --scenario")
+        prepare_out_dir(args.out)
+        settings = BenchmarkSettings(maps=args.maps, seed=args.seed, scenarios=scenarios,
+                                     controllers=tuple(controllers), physics=args.physics,
+                                     chunk=args.chunk)
+        bar = progress_bar(0, "maps")
+
+        def progress(rows: list[dict], total: int) -> None:
+            bar.total = total
+            bar.update(sum(r["controller"] == "map" for r in rows) - bar.n)
+            rates = []
+            for name in [*names, "planner"]:
+                mine = [r for r in rows if r["controller"] == name]
+                if mine:
+                    rates.append(f"{name} {sum(r['success'] for r in mine) / len(mine):.2f}")
+            bar.set_postfix_str(" ".join(rates))
+
+        with make_executor(args.executor, args.workers) as executor:
+            run_benchmark(settings, args.out, executor, progress)
+        bar.close()
+        print((args.out / "summary.md").read_text())
+        print(f"wrote {args.out / 'benchmark.json'}")
+        return 0
+
+    return run_cli(body)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

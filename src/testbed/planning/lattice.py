@@ -1,0 +1,340 @@
+"""A centralized planner for the rigid team: the yardstick every controller is measured by.
+
+The team's pose (x, y, yaw of the object) moves on a lattice: centres on a square grid of
+``spacing_m``, ``headings`` yaws over the whole turn (a square team turned by 90 deg covers
+the same ground, but each robot must reach its own target, so the yaw is tracked in full). A
+pose is valid when every robot is more than the clearance from the nearest point of an
+obstacle cell and from the map's edge (`testbed.terrain.clearance`); a move between two
+lattice poses is valid when the poses at a quarter, half and three quarters of it are too,
+and it costs the exact sum of the robots' travel along those four pieces.
+`scipy.sparse.csgraph.dijkstra` finds the cheapest lattice path from the start pose to the
+goal pose (both joined to their nearest valid lattice poses), and a greedy pass then
+straightens it: from each kept pose, the farthest later one reachable by a straight,
+uniformly turning move that stays valid at fine samples is kept next. The search is
+deterministic (no random sampling), and the result is a polyline of team poses whose robots'
+paths are feasible for the rigid team at the given clearance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse.csgraph import dijkstra
+
+from testbed.sim.layout import Pose2D
+from testbed.terrain.clearance import ClearanceField
+from testbed.terrain.traversability import TraversabilityMap
+
+# grid moves: the 8 short ones may also turn by one heading, the 8 long ones only translate
+_SHORT = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+_LONG = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
+_MOVES = tuple((dx, dy, dh) for dx, dy in _SHORT for dh in (-1, 0, 1)) + tuple(
+    (dx, dy, 0) for dx, dy in _LONG) + ((0, 0, -1), (0, 0, 1))
+_PIECES = 4  # a lattice move is checked and costed in this many pieces
+_FINE_M = 0.05  # straightened moves are checked every this much robot travel [m]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned motion of the rigid team.
+
+    Attributes:
+        poses: (K, 3) object poses (x, y, yaw) from the start pose to the goal pose, each
+            reached from the one before by a straight move that turns uniformly.
+        robot_paths: (M, N, 2) every robot's positions along the plan, sampled finely.
+        length_m: The sum over robots of their path lengths, in [m].
+        lattice_length_m: The same before straightening, in [m].
+        clearance_m: The clearance the plan was made for, in [m].
+        min_clearance_m: The smallest exact distance of a sampled robot position to an
+            obstacle or the map's edge (more than ``clearance_m``, unless a lattice move the
+            straightening kept dips between its checked quarters), in [m].
+    """
+
+    poses: np.ndarray = field(repr=False)
+    robot_paths: np.ndarray = field(repr=False)
+    length_m: float
+    lattice_length_m: float
+    clearance_m: float
+    min_clearance_m: float
+
+
+def _robots(pose: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(..., N, 2) robot positions of (..., 3) poses."""
+    c, s = np.cos(pose[..., 2:3]), np.sin(pose[..., 2:3])
+    ox, oy = offsets[:, 0], offsets[:, 1]
+    x = pose[..., 0:1] + c * ox - s * oy
+    y = pose[..., 1:2] + s * ox + c * oy
+    return np.stack([x, y], axis=-1)
+
+
+class _Clearance:
+    """A lower bound of the clearance at any point, from exact values on a fine raster: a
+    distance field is 1-Lipschitz, so D(p) >= D(c) - |p - c| for the raster point c nearest
+    to p, which is at most half a raster diagonal away."""
+
+    def __init__(self, tmap: TraversabilityMap, spacing_m: float) -> None:
+        ny, nx = tmap.traversable.shape
+        self.h = spacing_m
+        self.x0, self.y0 = -tmap.dx / 2, -tmap.dy / 2
+        xs = np.arange(self.x0, (nx - 0.5) * tmap.dx + 1e-9, spacing_m)
+        ys = np.arange(self.y0, (ny - 0.5) * tmap.dy + 1e-9, spacing_m)
+        grid = np.stack(np.meshgrid(xs, ys), axis=-1)  # (ny', nx', 2)
+        _, d = ClearanceField([tmap]).query(grid.reshape(1, -1, 2))
+        # the bound, with an off-raster border of -inf around it
+        safe = np.full((len(ys) + 2, len(xs) + 2), -np.inf)
+        safe[1:-1, 1:-1] = d.reshape(grid.shape[:2]) - spacing_m * math.sqrt(0.5)
+        self.safe = safe
+
+    def lower(self, p: np.ndarray) -> np.ndarray:
+        """(...,) lower bounds of the clearance at (..., 2) points (-inf off the map)."""
+        ny, nx = self.safe.shape
+        c = np.clip(np.rint((p[..., 0] - self.x0) / self.h).astype(np.intp) + 1, 0, nx - 1)
+        r = np.clip(np.rint((p[..., 1] - self.y0) / self.h).astype(np.intp) + 1, 0, ny - 1)
+        return self.safe[r, c]
+
+
+class LatticePlanner:
+    """Plans for one map, team and clearance; reusable for several start and goal poses.
+
+    Args:
+        tmap: The traversability map.
+        offsets: (N, 2) the robots' positions in the object frame in [m].
+        clearance_m: Every robot stays more than this from obstacles and the map's edge.
+        spacing_m: Lattice spacing of the object's centre in [m].
+        headings: Yaws of the lattice over the whole turn.
+        raster_m: Spacing of the clearance raster in [m] (its bound is low by up to half a
+            raster diagonal; default an eighth of the lattice spacing; it must divide the
+            spacing into a multiple of 4 steps).
+    """
+
+    def __init__(self, tmap: TraversabilityMap, offsets: np.ndarray, clearance_m: float,
+                 spacing_m: float = 1.0, headings: int = 32, raster_m: float | None = None
+                 ) -> None:
+        self.offsets = np.asarray(offsets, dtype=float)
+        self.clearance_m = float(clearance_m)
+        self.spacing = float(spacing_m)
+        self.period = 2.0 * math.pi
+        self.headings = int(headings)
+        raster = raster_m or self.spacing / (2 * _PIECES)
+        per = self.spacing / raster * 1.0
+        if abs(per * _PIECES / 2 - round(per * _PIECES / 2)) > 1e-9 or per < _PIECES:
+            raise ValueError(f"the raster ({raster:g} m) must divide the lattice spacing "
+                             f"({self.spacing:g} m) into a multiple of {_PIECES} steps")
+        self.field = _Clearance(tmap, raster)
+        self.exact = ClearanceField([tmap])
+        ny, nx = tmap.traversable.shape
+        self.nx = int(math.floor((nx - 1) * tmap.dx / self.spacing)) + 1
+        self.ny = int(math.floor((ny - 1) * tmap.dy / self.spacing)) + 1
+        self._graph: sparse.csr_matrix | None = None
+        self._valid: np.ndarray | None = None
+
+    # --- poses and validity ---------------------------------------------------------------
+
+    def _pose(self, idx: np.ndarray) -> np.ndarray:
+        """(..., 3) poses of lattice node indices (..., 3): column, row, heading."""
+        return np.stack([idx[..., 0] * self.spacing, idx[..., 1] * self.spacing,
+                         idx[..., 2] * (self.period / self.headings)], axis=-1)
+
+    def valid(self, poses: np.ndarray) -> np.ndarray:
+        """(...,) whether every robot of each (..., 3) pose keeps the clearance."""
+        return (self.field.lower(_robots(poses, self.offsets)) > self.clearance_m).all(axis=-1)
+
+    def _nodes(self) -> np.ndarray:
+        """(n, 3) every lattice node (column, row, heading), in the order of `_flat`."""
+        c, r, h = np.meshgrid(np.arange(self.nx), np.arange(self.ny), np.arange(self.headings),
+                              indexing="ij")
+        return np.stack([c, r, h], axis=-1).reshape(-1, 3)
+
+    def _flat(self, idx: np.ndarray) -> np.ndarray:
+        return (idx[..., 0] * self.ny + idx[..., 1]) * self.headings + idx[..., 2]
+
+    def graph(self) -> sparse.csr_matrix:
+        """The lattice as a sparse graph of valid moves and their costs (built once).
+
+        A move's robot arms (offsets turned by the yaw) depend only on the heading and the
+        piece, so they are tabled once for every fine heading, in raster steps; the raster
+        divides the lattice's pieces, so every checked point is a whole raster point. A
+        move's cost depends only on the move and the heading.
+        """
+        if self._graph is not None:
+            return self._graph
+        h_n, fine = self.headings, self.headings * _PIECES
+        yaw = np.arange(fine) * (self.period / fine)
+        c, s_ = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        ox, oy = self.offsets[:, 0], self.offsets[:, 1]
+        arm = np.stack([c * ox - s_ * oy, s_ * ox + c * oy], axis=-1)  # (fine, N, 2) [m]
+        f = self.field
+        per = int(round(self.spacing / f.h))  # raster steps per lattice step
+        # the raster's "clear" mask, padded so that no robot of an on-map centre falls off
+        pad = int(math.ceil(np.abs(arm).max() / f.h)) + 2
+        ok_mask = np.zeros((f.safe.shape[0] + 2 * pad, f.safe.shape[1] + 2 * pad), dtype=bool)
+        ok_mask[pad:-pad, pad:-pad] = f.safe > self.clearance_m
+        width = ok_mask.shape[1]
+        flat_mask = ok_mask.ravel()
+        arm_r = np.rint((arm[..., 1] - f.y0) / f.h).astype(np.intp) + 1 + pad  # (fine, N)
+        arm_c = np.rint((arm[..., 0] - f.x0) / f.h).astype(np.intp) + 1 + pad
+        arm_lin = arm_r * width + arm_c  # (fine, N): a robot's offset in the flat mask
+
+        def clear(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
+            """Whether every robot keeps the clearance, at raster centre (cc, rr) and fine
+            heading fh (arrays of one shape)."""
+            lin = (rr * width + cc)[:, None] + arm_lin[fh]
+            return np.take(flat_mask, lin).all(axis=1)
+
+        nodes = self._nodes()
+        cc0, rr0 = nodes[:, 0] * per, nodes[:, 1] * per
+        self._valid = clear(cc0, rr0, nodes[:, 2] * _PIECES)
+        src = np.flatnonzero(self._valid)
+        rows, cols, costs = [], [], []
+        k = np.arange(_PIECES + 1)
+        for dx, dy, dh in _MOVES:
+            a = nodes[src]
+            bc, br = a[:, 0] + dx, a[:, 1] + dy
+            inside = (bc >= 0) & (bc < self.nx) & (br >= 0) & (br < self.ny)
+            ia = src[inside]
+            b = np.stack([bc[inside], br[inside], (a[inside, 2] + dh) % h_n], axis=1)
+            ib = self._flat(b)
+            ok = self._valid[ib]
+            ia, ib = ia[ok], ib[ok]
+            delta = np.array([dx, dy]) * self.spacing
+            fh = (np.arange(h_n)[:, None] * _PIECES + k[None, :] * dh) % fine  # (h_n, P + 1)
+            steps = delta / _PIECES + arm[fh[:, 1:]] - arm[fh[:, :-1]]  # (h_n, P, N, 2)
+            cost_h = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(1, 2))
+            h = nodes[ia, 2]
+            valid = np.ones(len(ia), dtype=bool)
+            for j in range(1, _PIECES):
+                step_c, step_r = divmod(j * dx * per, _PIECES), divmod(j * dy * per, _PIECES)
+                assert step_c[1] == 0 and step_r[1] == 0  # whole raster points
+                valid &= clear(cc0[ia] + step_c[0], rr0[ia] + step_r[0], fh[h, j])
+            rows.append(ia[valid])
+            cols.append(ib[valid])
+            costs.append(cost_h[h[valid]])
+        n = self.nx * self.ny * h_n
+        self._graph = sparse.csr_matrix(
+            (np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        return self._graph
+
+    # --- planning ---------------------------------------------------------------------------
+
+    def _anchor(self, pose: np.ndarray, reverse: bool) -> list[tuple[int, float]]:
+        """Valid lattice nodes near a pose that a straight move joins to it (with costs)."""
+        near = []
+        c0, r0 = int(round(pose[0] / self.spacing)), int(round(pose[1] / self.spacing))
+        h0 = int(round((pose[2] % self.period) / (self.period / self.headings)))
+        for dc in (-1, 0, 1):
+            for dr in (-1, 0, 1):
+                for dh in (-1, 0, 1):
+                    idx = np.array([c0 + dc, r0 + dr, (h0 + dh) % self.headings])
+                    if not (0 <= idx[0] < self.nx and 0 <= idx[1] < self.ny):
+                        continue
+                    node = self._pose(idx)
+                    node[2] = pose[2] + _turn(pose[2], node[2], self.period)
+                    a, b = (node, pose) if reverse else (pose, node)
+                    cost, ok = _move(a[None], b[None], self.offsets, self.valid,
+                                     _fine_pieces(a, b, self.offsets))
+                    if ok[0] and self._valid[self._flat(idx)]:
+                        near.append((int(self._flat(idx)), float(cost[0])))
+        return near
+
+    def plan(self, start: Pose2D, goal: Pose2D) -> Plan | None:
+        """The team's plan from the start pose to the goal pose, or None if there is none."""
+        graph = self.graph()
+        s, g = np.array([start.x, start.y, start.yaw]), np.array([goal.x, goal.y, goal.yaw])
+        if not (self.valid(s[None])[0] and self.valid(g[None])[0]):
+            return None
+        sources, sinks = self._anchor(s, reverse=False), self._anchor(g, reverse=True)
+        if not sources or not sinks:
+            return None
+        ids = [i for i, _ in sources]
+        dist, pred, origin = dijkstra(graph, indices=ids, return_predecessors=True,
+                                      min_only=True)
+        first_cost = dict(sources)
+        best = min(((first_cost[int(origin[j])] + dist[j] + c, j) for j, c in sinks
+                    if np.isfinite(dist[j])), default=None)
+        if best is None:
+            return None
+        chain = [best[1]]
+        while pred[chain[-1]] >= 0:
+            chain.append(int(pred[chain[-1]]))
+        chain.reverse()
+        poses = [s, *(self._unflat_pose(j) for j in chain), g]
+        poses = _unwrap(np.array(poses), self.period)
+        straight = _straighten(poses, self.offsets, self.valid)
+        paths = _sample(straight, self.offsets)
+        _, d = self.exact.query(paths.reshape(1, -1, 2))
+        return Plan(poses=straight, robot_paths=paths, length_m=_length(paths),
+                    lattice_length_m=best[0], clearance_m=self.clearance_m,
+                    min_clearance_m=float(d.min()))
+
+    def _unflat_pose(self, j: int) -> np.ndarray:
+        h = j % self.headings
+        cr = j // self.headings
+        return self._pose(np.array([cr // self.ny, cr % self.ny, h]))
+
+
+def _turn(a: float, b: float, period: float) -> float:
+    """The turn from yaw a to yaw b the short way, modulo the team's symmetry period."""
+    return (b - a + period / 2) % period - period / 2
+
+
+def _unwrap(poses: np.ndarray, period: float) -> np.ndarray:
+    """Each pose's yaw as the one before plus the short turn to it, so that interpolation
+    between neighbours turns the short way; the last pose keeps its yaw exactly (the goal)."""
+    out = poses.copy()
+    for k in range(1, len(out)):
+        out[k, 2] = out[k - 1, 2] + _turn(out[k - 1, 2], poses[k, 2], period)
+    return out
+
+
+def _move(a: np.ndarray, b: np.ndarray, offsets: np.ndarray, valid, pieces: int  # noqa: ANN001
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """Cost (robot travel over ``pieces`` pieces) and validity of straight moves a -> b."""
+    t = np.linspace(0.0, 1.0, pieces + 1)[:, None, None]
+    poses = a[None] + t * (b - a)[None]  # (pieces + 1, M, 3)
+    ok = valid(poses[1:-1]).all(axis=0) if pieces > 1 else np.ones(len(a), dtype=bool)
+    pts = _robots(poses, offsets)  # (pieces + 1, M, N, 2)
+    steps = np.diff(pts, axis=0)
+    cost = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(0, 2))
+    return cost, ok
+
+
+def _fine_pieces(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> int:
+    """Pieces for a move so that no robot travels more than _FINE_M between checks."""
+    radius = float(np.max(np.linalg.norm(offsets, axis=1)))
+    travel = float(np.hypot(*(b[:2] - a[:2]))) + radius * abs(float(b[2] - a[2]))
+    return max(2, int(math.ceil(travel / _FINE_M)))
+
+
+def _straighten(poses: np.ndarray, offsets: np.ndarray, valid) -> np.ndarray:  # noqa: ANN001
+    """Greedy shortcuts: from each kept pose, the farthest later pose joined by a valid
+    straight move."""
+    kept = [0]
+    while kept[-1] < len(poses) - 1:
+        i = kept[-1]
+        j = len(poses) - 1
+        while j > i + 1:
+            _, ok = _move(poses[i][None], poses[j][None], offsets, valid,
+                          _fine_pieces(poses[i], poses[j], offsets))
+            if ok[0]:
+                break
+            j -= 1
+        kept.append(j)
+    return poses[kept]
+
+
+def _sample(poses: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(M, N, 2) robot positions along straight moves between the poses, finely."""
+    parts = []
+    for a, b in zip(poses[:-1], poses[1:], strict=True):
+        t = np.linspace(0.0, 1.0, _fine_pieces(a, b, offsets) + 1)[:-1, None]
+        parts.append(_robots(a[None] + t * (b - a)[None], offsets))
+    parts.append(_robots(poses[-1:], offsets))
+    return np.concatenate(parts)
+
+
+def _length(paths: np.ndarray) -> float:
+    steps = np.diff(paths, axis=0)
+    return float(np.hypot(steps[..., 0], steps[..., 1]).sum())

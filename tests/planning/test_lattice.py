@@ -1,0 +1,77 @@
+"""The rigid team's planner: straight where it can, through gaps the team fits, never closer
+than the clearance, turning to the goal yaw, deterministic."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from testbed.planning.lattice import LatticePlanner
+from testbed.sim.layout import Pose2D
+from testbed.terrain.clearance import ClearanceField
+from testbed.terrain.traversability import TraversabilityMap
+
+SQUARE = np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]])
+
+
+def _tmap(trav: np.ndarray) -> TraversabilityMap:
+    return TraversabilityMap(np.zeros(trav.shape), trav, 0.5, 0.5, 3.0, 2)
+
+
+def _wall(gap_cells: int) -> np.ndarray:
+    """A 30 m map with a wall at x = 15 m, 1.5 m thick, and a gap centred on y = 15 m."""
+    trav = np.ones((61, 61), dtype=bool)
+    trav[:, 29:32] = False
+    lo = 30 - gap_cells // 2
+    trav[lo:lo + gap_cells, 29:32] = True
+    return trav
+
+
+def test_open_ground_is_a_straight_line() -> None:
+    planner = LatticePlanner(_tmap(np.ones((61, 61), dtype=bool)), SQUARE, 1.0, spacing_m=1.0,
+                             headings=16)
+    start, goal = Pose2D(5.3, 5.1, 0.1), Pose2D(24.2, 22.7, 0.1)
+    plan = planner.plan(start, goal)
+    assert plan is not None
+    assert plan.length_m == pytest.approx(4 * math.hypot(24.2 - 5.3, 22.7 - 5.1), rel=1e-12)
+    np.testing.assert_allclose(plan.poses[[0, -1]], [[5.3, 5.1, 0.1], [24.2, 22.7, 0.1]])
+
+
+def test_a_gap_the_team_fits_through_and_one_it_does_not() -> None:
+    """A 2 m square keeping 1 m needs 4 m between the cells' edges: 4.5 m passes, 3.5 m
+    does not (the way round is walled off)."""
+    start, goal = Pose2D(5.0, 15.0, 0.0), Pose2D(25.0, 15.0, math.pi / 2)
+    wide = _tmap(_wall(10))  # 10 cells: 4.5 m between the wall cells' edges
+    plan = LatticePlanner(wide, SQUARE, 1.0, spacing_m=1.0, headings=16).plan(start, goal)
+    assert plan is not None
+    _, d = ClearanceField([wide]).query(plan.robot_paths.reshape(1, -1, 2))
+    assert d.min() > 1.0 and plan.min_clearance_m == pytest.approx(d.min())
+    # every robot ends at its own target: the yaw turns by exactly +90 deg
+    np.testing.assert_allclose(plan.robot_paths[-1], goal.apply(SQUARE), atol=1e-12)
+    np.testing.assert_allclose(plan.robot_paths[0], start.apply(SQUARE), atol=1e-12)
+    narrow = _tmap(_wall(8))  # 3.5 m
+    assert LatticePlanner(narrow, SQUARE, 1.0, spacing_m=1.0, headings=16).plan(start, goal) is None
+
+
+def test_a_detour_costs_what_its_robots_drive() -> None:
+    """An off-centre gap: the plan's length is the sum of its sampled robot paths, longer
+    than straight, and the same on a second planner (deterministic)."""
+    trav = np.ones((61, 61), dtype=bool)
+    trav[:, 29:32] = False
+    trav[40:52, 29:32] = True  # a gap at y = 20..26 m
+    start, goal = Pose2D(5.0, 10.0, 0.0), Pose2D(25.0, 10.0, 0.0)
+    plans = [LatticePlanner(_tmap(trav), SQUARE, 1.0, spacing_m=1.0, headings=16).plan(start, goal)
+             for _ in range(2)]
+    steps = np.diff(plans[0].robot_paths, axis=0)
+    assert plans[0].length_m == pytest.approx(np.hypot(steps[..., 0], steps[..., 1]).sum())
+    assert plans[0].length_m > 4 * 20.0 * 1.2
+    assert plans[0].length_m <= plans[0].lattice_length_m + 1e-9
+    np.testing.assert_array_equal(plans[0].poses, plans[1].poses)
+
+
+def test_no_plan_from_an_invalid_pose() -> None:
+    planner = LatticePlanner(_tmap(_wall(10)), SQUARE, 1.0, spacing_m=1.0, headings=16)
+    assert planner.plan(Pose2D(15.0, 5.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None  # in the wall
+    assert planner.plan(Pose2D(0.5, 15.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None  # at the edge

@@ -1,0 +1,96 @@
+"""The benchmark: maps, the planner yardstick, every controller, files, resume, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from testbed import benchmark as benchmark_cli
+from testbed.errors import RunError
+from testbed.results.benchmark import BenchmarkSettings, read_rows, run_benchmark, wilson
+from testbed.training.executors import SerialExecutor
+
+from _support import one_line
+
+SMALL = BenchmarkSettings(maps=3, seed=7, controllers=(("apf", "apf"),), physics="kinematic",
+                          chunk=2, map_size_m=30.0, headings=16)
+KEYS = {"n", "success_rate", "collision_rate", "timeout_rate", "tilt_violation_rate",
+        "ratio_to_planner_median", "ratio_to_planner_p90", "energy_j_median", "wall_s"}
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bench")
+    run_benchmark(SMALL, out, SerialExecutor())
+    return out
+
+
+def test_the_benchmark_writes_every_controller_against_the_planner(small_run: Path) -> None:
+    doc = json.loads((small_run / "benchmark.json").read_text())
+    assert set(doc["controllers"]) == {"apf", "planner"}
+    for stats in doc["controllers"].values():
+        assert KEYS <= set(stats) and stats["n"] == 3
+    assert doc["maps"] == 3 and doc["plans_found"] == 3
+    planner = doc["controllers"]["planner"]
+    assert planner["success_rate"] == 1.0  # on open 30 m maps the robots track their plan
+    # tracking a plan costs about the plan's path (a lag rounds corners)
+    assert 0.97 < planner["ratio_to_planner_median"] < 1.05
+    rows = read_rows(small_run)
+    apf = [r for r in rows if r["controller"] == "apf"]
+    for r in apf:
+        if r["success"]:
+            plan = next(m for m in rows if m["controller"] == "map" and m["map"] == r["map"])
+            assert r["ratio_to_planner"] == pytest.approx(r["path_length_m"]
+                                                          / plan["plan_length_m"])
+    text = (small_run / "summary.md").read_text()
+    assert "| planner |" in text and "| apf |" in text and "[" in text  # Wilson intervals
+    for plot in ("ratios.png", "failures.png"):
+        assert (small_run / plot).stat().st_size > 5_000
+
+
+def test_a_rerun_resumes_and_an_interrupted_one_completes(small_run: Path, tmp_path: Path
+                                                          ) -> None:
+    before = read_rows(small_run)
+    run_benchmark(SMALL, small_run, SerialExecutor())  # all done: nothing new
+    assert read_rows(small_run) == before
+    out = tmp_path / "cut"
+    out.mkdir()
+    (out / "settings.json").write_text((small_run / "settings.json").read_text())
+    first = [r for r in before if r.get("item", "").startswith("seed:7")
+             or (r["controller"] != "map" and r["map"] == "gen-7")]
+    (out / "rows.jsonl").write_text("".join(json.dumps(r) + "\n" for r in first) + '{"cut')
+    run_benchmark(SMALL, out, SerialExecutor())
+    key = [(r["controller"], r["map"]) for r in read_rows(out)]
+    assert sorted(key) == sorted((r["controller"], r["map"]) for r in before)
+    resumed = json.loads((out / "benchmark.json").read_text())["controllers"]
+    whole = json.loads((small_run / "benchmark.json").read_text())["controllers"]
+    for name in whole:  # the same numbers (but the wall times)
+        assert {k: v for k, v in resumed[name].items() if k != "wall_s"} == {
+            k: v for k, v in whole[name].items() if k != "wall_s"}
+    with pytest.raises(RunError, match="other settings"):
+        run_benchmark(BenchmarkSettings(**{**SMALL.__dict__, "maps": 4}), out,
+                      SerialExecutor())
+
+
+def test_wilson_interval() -> None:
+    low, high = wilson(8, 10)
+    assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    (["--controller", "nonsense"], "NAME=FILE"),
+    (["--controller", "a=missing.json"], "missing.json"),
+    (["--controller", "planner=apf"], "must differ"),
+    (["--maps", "0"], "nothing to run"),
+    (["--maps", "-1"], "--maps"),
+])
+def test_bad_benchmark_input_is_one_line(tmp_path: Path, capsys, argv: list[str],  # noqa: ANN001
+                                         fragment: str) -> None:
+    try:
+        code = benchmark_cli.main([*argv, "--out", str(tmp_path / "b")])
+    except SystemExit as exc:
+        code = exc.code
+    one_line(capsys, code, fragment)

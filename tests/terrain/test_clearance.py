@@ -1,0 +1,92 @@
+"""Exact nearest points of the obstacle region and the map's edge, against brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from testbed.terrain.clearance import ClearanceField, boundary_cells
+from testbed.terrain.traversability import TraversabilityMap
+
+
+def _tmap(trav: np.ndarray, dx: float = 0.5, dy: float = 0.5) -> TraversabilityMap:
+    return TraversabilityMap(np.zeros(trav.shape), trav, dx, dy, 3.0, 2)
+
+
+def _brute(trav: np.ndarray, dx: float, dy: float, pts: np.ndarray) -> np.ndarray:
+    """Distance of each point to every obstacle rectangle and to the outside of the map."""
+    ny, nx = trav.shape
+    rows, cols = np.nonzero(~trav)
+    cx, cy = cols * dx, rows * dy
+    out = []
+    for x, y in pts:
+        ex = np.maximum(np.abs(x - cx) - dx / 2, 0.0)
+        ey = np.maximum(np.abs(y - cy) - dy / 2, 0.0)
+        d_obs = np.hypot(ex, ey).min() if len(cx) else np.inf
+        x0, x1, y0, y1 = -dx / 2, (nx - 0.5) * dx, -dy / 2, (ny - 0.5) * dy
+        d_edge = max(min(x - x0, x1 - x, y - y0, y1 - y), 0.0)
+        out.append(min(d_obs, d_edge))
+    return np.array(out)
+
+
+@pytest.mark.parametrize(("dx", "dy", "share"), [(0.5, 0.5, 0.1), (1.0, 0.4, 0.25),
+                                                 (133.0, 463.0, 0.15)])
+def test_distances_are_exact(dx: float, dy: float, share: float) -> None:
+    """Random maps, random points on them (and some off them): the distance to the nearest
+    point of any obstacle cell or of the map's edge, to rounding; the nearest point is at
+    that distance and on an obstacle cell or the edge."""
+    rng = np.random.default_rng(int(dx * 10))
+    trav = rng.random((40, 50)) > share
+    tmap = _tmap(trav, dx, dy)
+    ny, nx = trav.shape
+    pts = rng.uniform([-dx, -dy], [(nx + 0.5) * dx, (ny + 0.5) * dy], size=(400, 2))
+    pos, dist = ClearanceField([tmap]).query(pts[None])
+    np.testing.assert_allclose(dist[0], _brute(trav, dx, dy, pts), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(*(pos[0] - pts).T), dist[0], rtol=0, atol=1e-9)
+
+
+def test_a_cell_wider_than_the_threshold_is_seen_at_its_side_not_its_centre() -> None:
+    """The MOLA case: 133 m x 463 m cells. A point 10 m beside an obstacle cell's side is
+    10 m from it (its centre is 76.5 m away)."""
+    trav = np.ones((5, 5), dtype=bool)
+    trav[2, 2] = False
+    tmap = _tmap(trav, 133.0, 463.0)
+    pos, dist = ClearanceField([tmap]).query(np.array([[[2 * 133.0 + 66.5 + 10.0, 2 * 463.0]]]))
+    assert dist[0, 0] == pytest.approx(10.0)
+    np.testing.assert_allclose(pos[0, 0], [2 * 133.0 + 66.5, 2 * 463.0])
+
+
+def test_the_map_edge_is_an_obstacle_and_off_the_map_is_zero() -> None:
+    tmap = _tmap(np.ones((21, 21), dtype=bool), 1.0, 1.0)  # no obstacle cell at all
+    pos, dist = ClearanceField([tmap]).query(np.array([[[3.0, 10.0], [10.0, 19.0], [-3.0, 5.0]]]))
+    np.testing.assert_allclose(dist[0], [3.5, 1.5, 0.0])
+    np.testing.assert_allclose(pos[0], [[-0.5, 10.0], [10.0, 20.5], [-3.0, 5.0]])
+
+
+def test_a_batch_looks_up_each_row_in_its_own_map() -> None:
+    a = np.ones((20, 20), dtype=bool)
+    a[10, 10] = False
+    b = np.ones((20, 20), dtype=bool)
+    b[2, 2] = False
+    maps = [_tmap(a, 1.0, 1.0), _tmap(b, 1.0, 1.0)]
+    field = ClearanceField(maps)
+    pts = np.array([[[10.0, 8.0]], [[10.0, 8.0]]])
+    _, dist = field.query(pts)
+    assert dist[0, 0] == pytest.approx(1.5)  # its own cell at (10, 10)
+    assert dist[1, 0] == pytest.approx(min(np.hypot(7.5, 5.5), 8.5))  # (2, 2), or the edge
+    _, swapped = field.query(pts, maps=np.array([1, 0]))
+    np.testing.assert_allclose(swapped[:, 0], dist[::-1, 0])
+
+
+def test_boundary_cells_are_the_ones_touching_free_ground() -> None:
+    obstacles = np.zeros((7, 7), dtype=bool)
+    obstacles[1:6, 1:6] = True
+    cells = {tuple(rc) for rc in boundary_cells(obstacles)}
+    assert (3, 3) not in cells and (1, 1) in cells and len(cells) == 16
+
+
+def test_a_point_deep_inside_an_obstacle_is_at_zero() -> None:
+    trav = np.ones((15, 15), dtype=bool)
+    trav[2:13, 2:13] = False
+    pos, dist = ClearanceField([_tmap(trav, 1.0, 1.0)]).query(np.array([[[7.0, 7.2]]]))
+    assert dist[0, 0] == 0.0 and pos[0, 0].tolist() == [7.0, 7.2]
