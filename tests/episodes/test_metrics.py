@@ -210,3 +210,52 @@ def test_path_lengths_are_planar_and_per_robot() -> None:
     pos[:, :, 2] = np.arange(4)[:, None] * 10.0  # both climb 30 m
     np.testing.assert_allclose(path_lengths(pos), [4.0, 4.0], rtol=0, atol=1e-12)
     assert path_lengths(pos[:1]).tolist() == [0.0, 0.0]  # one sample: no path
+
+
+def test_episodes_of_two_samples_and_of_one() -> None:
+    """Two samples: one step of path, its speed, and the whole episode as the end window.
+    One sample: no path, no speed and an end window of zeros (numbers, not None)."""
+    start = SQUARE + [10.0, 0.0]
+    pos = np.zeros((2, 4, 3))
+    pos[0, :, :2], pos[1, :, :2] = start, start + [0.3, 0.4]
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
+    m = episode_metrics(_episode(pos, quat, np.full((2, 4), 5.0), dt=0.5),
+                        _Team(start, start + [1.0, 0.0]))
+    assert m.path_length_m == pytest.approx([0.5] * 4, abs=1e-12)
+    assert m.final_speed_mps == pytest.approx(1.0, abs=1e-12)  # 0.5 m in 0.5 s
+    assert m.end_motion.window_s == pytest.approx(0.5)
+    assert m.end_motion.progress_m == pytest.approx(1.0 - math.hypot(0.7, 0.4), abs=1e-12)
+    one = episode_metrics(_episode(pos[:1], quat[:1], np.full((1, 4), 5.0)),
+                          _Team(start, start + [1.0, 0.0]))
+    assert one.path_length_m == [0.0] * 4 and one.final_speed_mps == 0.0
+    assert dataclasses.astuple(one.end_motion) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_names_time_ratio_and_keys_of_the_metrics() -> None:
+    """The episode's scenario, physics and time (to the microsecond) are passed on; the
+    ratio is NaN without a straight line and a plain quotient below 1 m of it; metrics.json
+    has exactly the dataclass's fields, end_motion as a dict."""
+    start = SQUARE + [10.0, 0.0]
+    pos = np.zeros((2, 4, 3))
+    pos[0, :, :2] = pos[1, :, :2] = start
+    pos[1, :, 0] += 0.25
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
+    res = dataclasses.replace(_episode(pos, quat, np.full((2, 4), 5.0)), time_s=1.0 / 3.0)
+    m = episode_metrics(res, _Team(start, start + [0.125, 0.0]))
+    assert (m.scenario, m.physics, m.time_s) == ("analytic", "mujoco", 0.333333)
+    assert m.path_ratio == pytest.approx(2.0, abs=1e-12)  # 1 m of path on 0.5 m of line
+    assert math.isnan(episode_metrics(res, _Team(start, start)).path_ratio)
+    d = m.to_dict()
+    assert set(d) == {f.name for f in dataclasses.fields(m)}
+    assert d["end_motion"] == dataclasses.asdict(m.end_motion)
+
+
+def test_the_end_note_says_how_the_team_moved() -> None:
+    t = np.arange(601) * 0.1  # 60 s, spinning at 20 deg/s about (50, 0)
+    res = _history(np.tile([50.0, 0.0], (t.size, 1)), np.radians(20.0) * t, 0.1, "timeout")
+    m = episode_metrics(res, _Team(SQUARE, TARGETS))
+    assert m.end_note() == ("timeout, trapped at 60.0 s: over the last 30 s the robots' centre "
+                            "came 0.0 m closer to their targets' centre (it moved 0.0 m) and "
+                            "the box turned 600 deg; it ended at (50.0, 0.0) m")
+    done = episode_metrics(dataclasses.replace(res, reason="success"), _Team(SQUARE, TARGETS))
+    assert done.end_label == "success" and done.end_note().startswith("success at 60.0 s")

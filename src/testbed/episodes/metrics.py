@@ -46,10 +46,6 @@ class EndMotion:
     centre_travel_m: float
     box_turn_deg: float
 
-    def to_dict(self) -> dict[str, float]:
-        """As ``metrics.json`` holds it."""
-        return asdict(self)
-
 
 def end_motion(result: EpisodeResult, targets: np.ndarray, window_s: float = END_WINDOW_S
                ) -> EndMotion:
@@ -136,7 +132,7 @@ class EpisodeMetrics:
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics as JSON-ready Python values (the keys of ``metrics.json``)."""
-        return {**asdict(self), "end_motion": self.end_motion.to_dict()}
+        return asdict(self)  # end_motion too: asdict recurses into dataclasses
 
     @property
     def end_label(self) -> str:
@@ -160,7 +156,7 @@ def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
     straight = float(np.linalg.norm(team.target - team.initial, axis=1).sum())
     final = result.robot_pos[-1, :, :2]
     rpy = np.degrees(result.rpy)
-    energy = float(result.energy_j[-1]) if result.energy_j.size else float("nan")
+    energy = float(result.energy_j[-1])  # NaN where not modelled; every episode has a sample
     if result.t.size >= 2:
         last_v = np.linalg.norm(result.robot_pos[-1, :, :2] - result.robot_pos[-2, :, :2],
                                 axis=1) / (result.t[-1] - result.t[-2])
