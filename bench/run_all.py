@@ -23,11 +23,13 @@ BENCHMARKS = {
     "traversability": ("bench_traversability.py", [], ["--size", "501", "--repeat", "2"]),
     "episode": ("bench_episode.py", ["--batch", "1", "16", "64"], ["--batch", "1", "--repeat",
                                                                    "1"]),
+    "sensing": ("bench_sensing.py", [], ["--batch", "1", "16", "--seconds", "0.3"]),
     "fis": ("bench_fis.py", [], ["--seconds", "0.2", "--skfuzzy-rows", "20"]),
     "training": ("bench_training.py", ["--generations", "2"], ["--generations", "0",
                                                                "--population", "8"]),
     "generation": ("bench_generation.py", [], ["--genomes", "5"]),
     "executors": ("bench_executors.py", [], ["--generations", "0"]),
+    "startup": ("bench_startup.py", [], ["--repeat", "1"]),
 }
 
 

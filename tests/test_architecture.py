@@ -75,3 +75,17 @@ def test_module_level_imports_have_no_cycle() -> None:
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_modules_are_small(name: str) -> None:
     assert MODULES[name].read_text().count("\n") <= 400, name
+
+
+def test_nothing_reads_beside_the_repository() -> None:
+    """Every file a test, script or benchmark needs is in the repository: no code names the
+    development machine's ``../shared`` folder (a user's clone has nothing beside it)."""
+    offenders = []
+    for top in ("src", "tests", "scripts", "bench", ".ci"):
+        for path in (REPO / top).rglob("*"):
+            if path.is_file() and path.suffix in (".py", ".sh", ".toml", "") and path != Path(
+                    __file__).resolve() and (
+                    "../shared" in path.read_text(errors="ignore")
+                    or "parent / \"shared\"" in path.read_text(errors="ignore")):
+                offenders.append(str(path.relative_to(REPO)))
+    assert offenders == []

@@ -81,6 +81,7 @@ def _obs(d_t, a_t, d_o, a_o, heading=None) -> Observation:
                        target_angle=np.asarray(a_t, dtype=float).reshape(shape),
                        obstacle=pos, obstacle_distance=np.asarray(d_o, dtype=float).reshape(shape),
                        obstacle_angle=np.asarray(a_o, dtype=float).reshape(shape),
+                       cell_distance=np.asarray(d_o, dtype=float).reshape(shape),
                        episode=np.arange(1), time_s=np.zeros(1))
 
 

@@ -28,7 +28,8 @@ def _obs(pos: np.ndarray) -> Observation:
     return Observation(position=pos[None], velocity=np.zeros((1, n, 2)), heading=z,
                        target=pos[None], target_distance=z, target_angle=z,
                        obstacle=pos[None], obstacle_distance=np.full((1, n), 50.0),
-                       obstacle_angle=z, episode=np.zeros(1, dtype=int), time_s=np.zeros(1))
+                       obstacle_angle=z, cell_distance=np.full((1, n), 50.0),
+                       episode=np.zeros(1, dtype=int), time_s=np.zeros(1))
 
 
 def test_targets_lead_by_the_look_ahead_and_end_at_the_path_end() -> None:
@@ -61,8 +62,9 @@ def test_each_robot_uses_only_its_own_path_and_position() -> None:
 
 
 def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
-    """A wall between start and target with a gap off the straight line: guided along the
-    plan, the shipped GFS gets through without a collision."""
+    """A wall between start and target with a gap off the straight line: guided along a plan
+    that keeps the clearance the GFS was trained for (threshold + 0.5 m), the shipped GFS
+    gets through without a collision."""
     trav = np.zeros((61, 61))
     trav[:, 29:32] = 3.0
     trav[40:58, 29:32] = 0.0  # a gap at y = 20..29 m
@@ -72,7 +74,7 @@ def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_pat
                         "target": [[24, 9], [26, 9], [26, 7], [24, 7]]}
     flat_doc["limits"]["max_time_s"] = 120
     world = build_world(load_scenario(write_scenario(flat_doc)))
-    plan = LatticePlanner(world.tmap, world.layout.offsets, 1.0, spacing_m=1.0,
+    plan = LatticePlanner(world.tmap, world.layout.offsets, 1.5, spacing_m=1.0,
                           headings=16).plan(world.layout.start, world.layout.goal)
     assert plan is not None
     guided = GuidedGFS(load_controller(None)[0], [RobotPaths.of(plan.robot_paths)])

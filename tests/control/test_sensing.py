@@ -10,7 +10,6 @@ import pytest
 
 from testbed.control.sensing import HEADING_MIN_SPEED, Sensor, relative_angle
 from testbed.sim.physics.base import TeamState
-from testbed.terrain.nearest import NearestObstacle
 from testbed.terrain.traversability import TraversabilityMap
 
 CELL_M = 0.5
@@ -18,12 +17,11 @@ CELL_M = 0.5
 
 def _world(obstacle_cells: list[tuple[int, int]], shape: tuple[int, int] = (41, 41)
            ) -> SimpleNamespace:
-    """The part of a World a Sensor reads: its nearest-obstacle look-up."""
+    """The part of a World a Sensor reads: its traversability map."""
     trav = np.ones(shape, dtype=bool)
     for r, c in obstacle_cells:
         trav[r, c] = False
-    tmap = TraversabilityMap(np.zeros(shape), trav, CELL_M, CELL_M, 3.0, 2)
-    return SimpleNamespace(nearest=NearestObstacle(tmap))
+    return SimpleNamespace(tmap=TraversabilityMap(np.zeros(shape), trav, CELL_M, CELL_M, 3.0, 2))
 
 
 def _state(pos: np.ndarray, vel: np.ndarray) -> TeamState:
@@ -53,19 +51,25 @@ def test_relative_angle(heading: float, vec: tuple[float, float], angle: float) 
 
 
 def test_inputs_of_a_known_state() -> None:
-    """One robot at (5, 5) driving east at 1 m/s, target at (8, 9), one obstacle cell at
-    (5, 7): d_t 5 m, alpha_t atan2(4, 3) to the left, d_o 2 m straight to the left."""
+    """One robot at (5, 5) driving east at 1 m/s, target at (8, 9), one obstacle cell centred
+    at (5, 7): d_t 5 m, alpha_t atan2(4, 3) to the left, d_o 1.75 m straight to the left (to
+    the cell's near side, half a 0.5 m cell short of its centre; the map's edge is 5 m away)."""
     sensor = Sensor([_world([(14, 10)])])  # row 14 -> y = 7, column 10 -> x = 5
     pos = np.array([[[5.0, 5.0]]])
     obs = sensor.observe(_state(pos, np.array([[[1.0, 0.0]]])), np.array([[[8.0, 9.0]]]))
     assert obs.heading[0, 0] == 0.0
     assert obs.target_distance[0, 0] == pytest.approx(5.0, abs=1e-12)
     assert obs.target_angle[0, 0] == pytest.approx(math.atan2(4.0, 3.0), abs=1e-12)
-    np.testing.assert_array_equal(obs.obstacle[0, 0], [5.0, 7.0])
-    assert obs.obstacle_distance[0, 0] == pytest.approx(2.0, abs=1e-12)
+    np.testing.assert_array_equal(obs.obstacle[0, 0], [5.0, 6.75])
+    assert obs.obstacle_distance[0, 0] == pytest.approx(1.75, abs=1e-12)
+    assert obs.cell_distance[0, 0] == pytest.approx(1.75, abs=1e-12)
     assert obs.obstacle_angle[0, 0] == pytest.approx(math.pi / 2, abs=1e-12)
     np.testing.assert_array_equal(obs.position, pos)
     np.testing.assert_array_equal(obs.episode, [0])
+    assert obs.time_s.tolist() == [0.0]  # the clock starts at 0
+    later = sensor.observe(_state(pos, np.array([[[1.0, 0.0]]])), np.array([[[8.0, 9.0]]]),
+                           time_s=2.5)
+    assert later.time_s.dtype == float and later.time_s.tolist() == [2.5]
 
 
 def test_heading_starts_at_the_target_follows_the_velocity_and_is_held_at_rest() -> None:
@@ -81,6 +85,10 @@ def test_heading_starts_at_the_target_follows_the_velocity_and_is_held_at_rest()
     vel = np.array([[[1.0, -1.0], [0.0, creep]]])
     obs = sensor.observe(_state(pos, vel), targets)
     np.testing.assert_allclose(obs.heading[0], [-math.pi / 4, math.pi], atol=1e-12)
+    # exactly at the threshold still holds the heading (only faster turns it)
+    obs = sensor.observe(_state(pos, np.array([[[0.0, 0.0], [0.0, HEADING_MIN_SPEED]]])),
+                         targets)
+    assert obs.heading[0, 1] == pytest.approx(math.pi, abs=1e-12)
     # robot 2 faster than the threshold: its heading turns to its velocity (north)
     vel = np.array([[[0.0, 0.0], [0.0, 1.01 * HEADING_MIN_SPEED]]])
     obs = sensor.observe(_state(pos, vel), targets)
@@ -89,7 +97,7 @@ def test_heading_starts_at_the_target_follows_the_velocity_and_is_held_at_rest()
 
 
 def test_observing_some_rows_updates_only_their_headings() -> None:
-    worlds = [_world([(0, 0)]), _world([(40, 40)])]
+    worlds = [_world([(12, 10)]), _world([(10, 14)])]  # cells centred at (5, 6) and (7, 5)
     sensor = Sensor(worlds)
     pos = np.array([[[5.0, 5.0]], [[5.0, 5.0]]])
     targets = np.array([[[9.0, 5.0]], [[9.0, 5.0]]])
@@ -99,19 +107,41 @@ def test_observing_some_rows_updates_only_their_headings() -> None:
     assert obs.heading.shape == (1, 1) and obs.episode.tolist() == [1]
     assert obs.heading[0, 0] == pytest.approx(math.pi / 2)
     assert sensor.heading[0, 0] == 0.0  # episode 0 was not observed: its heading is kept
-    # each row looks up its own map: (20, 20) for episode 1, (0, 0) for episode 0
-    np.testing.assert_array_equal(obs.obstacle[0, 0], [20.0, 20.0])
+    # each row looks up its own map: the cell at (7, 5) for episode 1, (5, 6) for episode 0
+    np.testing.assert_array_equal(obs.obstacle[0, 0], [6.75, 5.0])
     full = sensor.observe(_state(pos, vel), targets)
-    np.testing.assert_array_equal(full.obstacle[:, 0], [[0.0, 0.0], [20.0, 20.0]])
-    assert full.obstacle_distance[0, 0] == pytest.approx(math.hypot(5.0, 5.0))
+    np.testing.assert_array_equal(full.obstacle[:, 0], [[5.0, 5.75], [6.75, 5.0]])
+    np.testing.assert_allclose(full.obstacle_distance[:, 0], [0.75, 1.75], rtol=0, atol=1e-12)
 
 
-def test_a_map_without_obstacles() -> None:
+def test_the_map_edge_is_sensed_like_an_obstacle() -> None:
+    """No obstacle cell: the robot at (5, 3) driving east senses the map's lower edge (y = 0)
+    3 m away, to its right; the collision rule's distance stays infinite."""
     sensor = Sensor([_world([])])
-    obs = sensor.observe(_state(np.array([[[5.0, 5.0]]]), np.array([[[0.0, 1.0]]])),
+    obs = sensor.observe(_state(np.array([[[5.0, 3.0]]]), np.array([[[1.0, 0.0]]])),
                          np.array([[[9.0, 5.0]]]))
-    assert np.isinf(obs.obstacle_distance[0, 0]) and np.isnan(obs.obstacle[0, 0]).all()
-    assert obs.obstacle_angle[0, 0] == 0.0
+    np.testing.assert_array_equal(obs.obstacle[0, 0], [5.0, 0.0])
+    assert obs.obstacle_distance[0, 0] == 3.0 and np.isinf(obs.cell_distance[0, 0])
+    assert obs.obstacle_angle[0, 0] == pytest.approx(-math.pi / 2, abs=1e-12)
+
+
+def test_sensed_distances_against_an_exact_reference() -> None:
+    """Random obstacle cells, robots anywhere on the map: d_o is the distance to the nearest
+    point of any cell's rectangle or of the map's edge, and the collision rule's distance the
+    same without the edge (a plain loop over every cell)."""
+    rng = np.random.default_rng(7)
+    cells = [tuple(rc) for rc in rng.integers(0, 41, size=(60, 2))]
+    sensor = Sensor([_world(cells)])
+    pos = rng.uniform(0.0, 20.0, size=(1, 50, 2))
+    obs = sensor.observe(_state(pos, np.zeros((1, 50, 2))), np.full((1, 50, 2), 10.0))
+    for i, (x, y) in enumerate(pos[0]):
+        to_cells = min(math.hypot(max(abs(x - c * CELL_M) - CELL_M / 2, 0.0),
+                                  max(abs(y - r * CELL_M) - CELL_M / 2, 0.0)) for r, c in cells)
+        to_edge = min(x, 20.0 - x, y, 20.0 - y)
+        assert obs.cell_distance[0, i] == pytest.approx(to_cells, abs=1e-12)
+        assert obs.obstacle_distance[0, i] == pytest.approx(min(to_cells, to_edge), abs=1e-12)
+        gap = obs.obstacle[0, i] - pos[0, i]
+        assert math.hypot(*gap) == pytest.approx(obs.obstacle_distance[0, i], abs=1e-12)
 
 
 def test_subset_keeps_every_field() -> None:

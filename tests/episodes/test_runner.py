@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from testbed.control.apf import APFController
-from testbed.control.files import load_controller
 from testbed.control.genome import initial_population
 from testbed.control.gfs import GFSController
 from testbed.control.sensing import relative_angle
@@ -123,6 +122,29 @@ def test_collision(write_scenario, flat_doc) -> None:
     assert m.min_obstacle_distance_m > 0.8  # it stopped at the threshold
 
 
+def test_collision_rule_metrics_and_sensing_agree_with_an_exact_reference(write_scenario,
+                                                                         flat_doc) -> None:
+    """The recorded distance of every robot at every sample is the exact distance to the
+    nearest point of an obstacle cell (a loop over every cell of the map), the episode ends at
+    the first sample where one is within the threshold, and min d_o is the smallest of them."""
+    flat_doc["terrain"]["features"] = [
+        {"shape": "rect", "center": [15.0, 5.0], "size": [1.0, 8.0], "height_m": 2.0}]
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    result = run_episode(world, FixedCommands(np.tile([1.0, 0.0], (4, 1))), "kinematic")
+    assert result.reason == "collision"
+    tmap = world.tmap
+    rows, cols = np.nonzero(~tmap.traversable)
+    xy = result.robot_pos[..., :2]
+    ex = np.maximum(np.abs(xy[..., 0, None] - cols * tmap.dx) - tmap.dx / 2, 0.0)
+    ey = np.maximum(np.abs(xy[..., 1, None] - rows * tmap.dy) - tmap.dy / 2, 0.0)
+    exact = np.hypot(ex, ey).min(axis=-1)  # (T, N)
+    np.testing.assert_allclose(result.obstacle_distance, exact, rtol=0, atol=1e-12)
+    thr = world.scenario.limits.collision_threshold_m
+    assert (exact[-1] <= thr).any() and (exact[:-1] > thr).all()
+    m = episode_metrics(result, world)
+    assert m.min_obstacle_distance_m == pytest.approx(exact.min(), abs=1e-12)
+
+
 def test_out_of_map(flat_world) -> None:
     result = run_episode(flat_world, FixedCommands(np.tile([-1.0, 0.0], (4, 1))), "kinematic")
     assert result.reason == "out_of_map" and result.collided
@@ -228,7 +250,7 @@ def test_a_broken_simulation_ends_as_physics_at_its_last_valid_state(write_scena
     episode ends as "physics", and its history and metrics stop at the last sound state."""
     flat_doc["robot"] = {"kv": 1e9, "max_force_n": 1e9, "max_speed_mps": 1000.0}
     world = build_world(load_scenario(write_scenario(flat_doc)))
-    result = run_episode(world, load_controller(None)[0], "mujoco")  # the shipped GFS
+    result = run_episode(world, FixedCommands(np.tile([1.0, 0.5], (4, 1))), "mujoco")
     assert result.reason == "physics"
     start = world.scenario.team.initial
     assert np.abs(result.robot_pos[-1, :, :2] - start).max() < 1.0  # not kilometres away

@@ -133,15 +133,15 @@ def test_final_states(name: str, records, goldens) -> None:
 
 
 # The shipped controller (the default training, seed 0) is deflected by an obstacle's tip on
-# test-2 into a 4.3 m gap between a one-cell obstacle and a large one, about 21 m from the
-# start, and wedges there until the 200 s limit (a 2 m team keeping 1 m from obstacles needs
-# 4 m). Not strict: about one start pose in a hundred moved by 1e-9 m slips through (the
-# goldens' spread runs), so another machine's last bits may too.
-_KNOWN_FAILURES = {"test-2": "known: wedged in a 4.3 m gap on test-2 (timeout)"}
+# test-2 towards a 4.3 m gap between a one-cell obstacle and a large one, about 21 m from the
+# start (a 2 m team keeping 1 m from obstacles needs 4 m), and a robot comes within the 1 m
+# threshold there at 20.7 s, near (63, 70). Strict: all 48 start poses moved by 1e-9 m, and
+# the run without AVX-512, collide there too (the goldens' spread runs).
+_KNOWN_FAILURES = {"test-2": "known: collides at the 4.3 m gap on test-2 (20.7 s)"}
 
 
 @pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(strict=False, reason=_KNOWN_FAILURES[n]))
+    pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=_KNOWN_FAILURES[n]))
     if n in _KNOWN_FAILURES else n for n in PAPER_SCENARIOS])
 def test_reaches_the_target(name: str, records) -> None:
     final = records[name]["final"]

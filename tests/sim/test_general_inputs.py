@@ -97,7 +97,8 @@ def test_kinematic_ground_next_to_nodata_is_defined(write_scenario, flat_doc,
 
 def test_standing_on_an_obstacle_cell_is_a_collision(write_scenario, flat_doc) -> None:
     """With a zero threshold a robot collides when it drives onto a non-traversable cell (cells
-    wider than the threshold used to let it cross between their centres)."""
+    wider than the threshold once let it cross between their centres): the robot on the cell
+    is at distance 0 from it, and only such a robot."""
     flat_doc["limits"]["collision_threshold_m"] = 0.0
     flat_doc["terrain"]["features"] = [
         {"shape": "rect", "center": [15.0, 5.0], "size": [1.0, 8.0], "height_m": 2.0}]
@@ -106,8 +107,10 @@ def test_standing_on_an_obstacle_cell_is_a_collision(write_scenario, flat_doc) -
     assert result.reason == "collision"
     xy = result.robot_pos[-1, :, :2]
     cells = np.rint(xy / [world.tmap.dx, world.tmap.dy]).astype(int)
-    assert world.tmap.obstacles[cells[:, 1], cells[:, 0]].any()
-    assert result.obstacle_distance[-1].min() > 0.0
+    on = world.tmap.obstacles[cells[:, 1], cells[:, 0]]
+    assert on.any()
+    np.testing.assert_array_equal(result.obstacle_distance[-1] == 0.0, on)
+    assert (result.obstacle_distance[:-1] > 0.0).all()
 
 
 def test_no_shortest_path_on_cells_too_coarse(write_scenario, flat_doc) -> None:

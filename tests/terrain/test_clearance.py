@@ -13,8 +13,10 @@ def _tmap(trav: np.ndarray, dx: float = 0.5, dy: float = 0.5) -> TraversabilityM
     return TraversabilityMap(np.zeros(trav.shape), trav, dx, dy, 3.0, 2)
 
 
-def _brute(trav: np.ndarray, dx: float, dy: float, pts: np.ndarray) -> np.ndarray:
-    """Distance of each point to every obstacle rectangle and to the outside of the map."""
+def _brute(trav: np.ndarray, dx: float, dy: float, pts: np.ndarray, edge: bool = True
+           ) -> np.ndarray:
+    """Distance of each point to every obstacle rectangle and (with ``edge``) to the outside
+    of the map, whose edge runs through the outermost cell centres."""
     ny, nx = trav.shape
     rows, cols = np.nonzero(~trav)
     cx, cy = cols * dx, rows * dy
@@ -23,8 +25,8 @@ def _brute(trav: np.ndarray, dx: float, dy: float, pts: np.ndarray) -> np.ndarra
         ex = np.maximum(np.abs(x - cx) - dx / 2, 0.0)
         ey = np.maximum(np.abs(y - cy) - dy / 2, 0.0)
         d_obs = np.hypot(ex, ey).min() if len(cx) else np.inf
-        x0, x1, y0, y1 = -dx / 2, (nx - 0.5) * dx, -dy / 2, (ny - 0.5) * dy
-        d_edge = max(min(x - x0, x1 - x, y - y0, y1 - y), 0.0)
+        x0, x1, y0, y1 = 0.0, (nx - 1) * dx, 0.0, (ny - 1) * dy
+        d_edge = max(min(x - x0, x1 - x, y - y0, y1 - y), 0.0) if edge else np.inf
         out.append(min(d_obs, d_edge))
     return np.array(out)
 
@@ -40,9 +42,14 @@ def test_distances_are_exact(dx: float, dy: float, share: float) -> None:
     tmap = _tmap(trav, dx, dy)
     ny, nx = trav.shape
     pts = rng.uniform([-dx, -dy], [(nx + 0.5) * dx, (ny + 0.5) * dy], size=(400, 2))
-    pos, dist = ClearanceField([tmap]).query(pts[None])
+    pos, dist, cells = ClearanceField([tmap]).sense(pts[None])
     np.testing.assert_allclose(dist[0], _brute(trav, dx, dy, pts), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.hypot(*(pos[0] - pts).T), dist[0], rtol=0, atol=1e-9)
+    on_map = (pts >= 0).all(axis=1) & (pts <= [(nx - 1) * dx, (ny - 1) * dy]).all(axis=1)
+    np.testing.assert_allclose(cells[0, on_map], _brute(trav, dx, dy, pts[on_map], edge=False),
+                               rtol=0, atol=1e-9)
+    _, again = ClearanceField([tmap]).query(pts[None])
+    np.testing.assert_array_equal(again, dist)
 
 
 def test_a_cell_wider_than_the_threshold_is_seen_at_its_side_not_its_centre() -> None:
@@ -59,8 +66,10 @@ def test_a_cell_wider_than_the_threshold_is_seen_at_its_side_not_its_centre() ->
 def test_the_map_edge_is_an_obstacle_and_off_the_map_is_zero() -> None:
     tmap = _tmap(np.ones((21, 21), dtype=bool), 1.0, 1.0)  # no obstacle cell at all
     pos, dist = ClearanceField([tmap]).query(np.array([[[3.0, 10.0], [10.0, 19.0], [-3.0, 5.0]]]))
-    np.testing.assert_allclose(dist[0], [3.5, 1.5, 0.0])
-    np.testing.assert_allclose(pos[0], [[-0.5, 10.0], [10.0, 20.5], [-3.0, 5.0]])
+    np.testing.assert_allclose(dist[0], [3.0, 1.0, 0.0])  # the edge: the outer cell centres
+    np.testing.assert_allclose(pos[0], [[0.0, 10.0], [10.0, 20.0], [-3.0, 5.0]])
+    _, _, cells = ClearanceField([tmap]).sense(np.array([[[3.0, 10.0]]]))
+    assert np.isinf(cells[0, 0])  # no obstacle cell: the cells alone are infinitely far
 
 
 def test_a_batch_looks_up_each_row_in_its_own_map() -> None:
@@ -73,9 +82,16 @@ def test_a_batch_looks_up_each_row_in_its_own_map() -> None:
     pts = np.array([[[10.0, 8.0]], [[10.0, 8.0]]])
     _, dist = field.query(pts)
     assert dist[0, 0] == pytest.approx(1.5)  # its own cell at (10, 10)
-    assert dist[1, 0] == pytest.approx(min(np.hypot(7.5, 5.5), 8.5))  # (2, 2), or the edge
+    assert dist[1, 0] == pytest.approx(min(np.hypot(7.5, 5.5), 8.0))  # (2, 2), or the edge
     _, swapped = field.query(pts, maps=np.array([1, 0]))
     np.testing.assert_allclose(swapped[:, 0], dist[::-1, 0])
+    # another map's cell at the same coordinates is not this map's: map 2's only cell is at
+    # (5, 8), map 1's (2, 2) cell is nearer to the query than map 2's own is
+    c = np.ones((20, 20), dtype=bool)
+    c[8, 5] = False
+    _, _, cells = ClearanceField([maps[1], _tmap(c, 1.0, 1.0)]).sense(
+        np.array([[[3.0, 3.0]], [[3.0, 3.0]]]))
+    np.testing.assert_allclose(cells[:, 0], [np.hypot(0.5, 0.5), np.hypot(1.5, 4.5)])
 
 
 def test_boundary_cells_are_the_ones_touching_free_ground() -> None:

@@ -124,13 +124,14 @@ def test_kill_and_resume_same_best(small: Path, tmp_path: Path, monkeypatch) -> 
 def test_penalty_option_trains_with_it_and_records_it(small: Path, tmp_path: Path) -> None:
     """--penalty changes the fitness (the clearance term here), and both files record it."""
     out = tmp_path / "run"
-    assert _cli(small, out, "--penalty", "clearance_margin_m=3.0",
+    assert _cli(small, out, "--penalty", "clearance_margin_m=20.0",
                 "--penalty", "clearance-per-m=7") == 0
     doc = json.loads((out / "controller.json").read_text())
-    want = {**Penalties().__dict__, "clearance_margin_m": 3.0, "clearance_per_m": 7.0}
+    want = {**Penalties().__dict__, "clearance_margin_m": 20.0, "clearance_per_m": 7.0}
     assert doc["training"]["penalties"] == want
     assert json.loads((out / "run.json").read_text())["settings"]["penalties"] == want
-    # the small map's mesa is always closer than 1 m + 3 m: the term is charged at 7 per metre
+    # every point of the 30 m map is closer than 1 m + 20 m to the mesa at (13, 13): the term
+    # is charged at 7 per metre whatever the genome does
     obj = TrainingObjective((str(small),), physics="kinematic", penalties=Penalties(**want))
     again = obj(np.array([doc["genome"]]))[0]
     assert again.terms == pytest.approx(doc["fitness_terms"], rel=1e-12)

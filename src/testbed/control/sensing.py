@@ -1,5 +1,11 @@
 """Each robot's own inputs (paper Eqs. 6-7): distance and angle to its target and nearest obstacle.
 
+The nearest obstacle is the nearest point of the obstacle region: of a non-traversable cell
+(a dx-by-dy rectangle, not its centre) or of the map's edge, whichever is nearer
+(`testbed.terrain.clearance`, exact at any cell size). The distance to the cells alone is
+kept beside it: the collision rule and ``min_obstacle_distance_m`` use that one, so that
+what a robot senses and what ends its episode agree.
+
 Angles are signed, in (-pi, pi], measured counter-clockwise from the robot's heading rho to
 the relative position vector. The paper's arccos form is the absolute value of this angle.
 The heading is the direction of the robot's measured velocity while it moves faster than
@@ -16,7 +22,7 @@ import numpy as np
 
 from testbed.sim.physics.base import TeamState
 from testbed.sim.world import World
-from testbed.terrain.nearest import NearestObstacleBatch
+from testbed.terrain.clearance import ClearanceField
 
 HEADING_MIN_SPEED = 0.05  # below this speed the heading is held [m/s]
 
@@ -32,9 +38,12 @@ class Observation:
         target: (B, N, 2) the point the robot steers to (its target, or a moving waypoint).
         target_distance: (B, N) d_t in [m].
         target_angle: (B, N) signed alpha_t in [rad].
-        obstacle: (B, N, 2) nearest obstacle cell centre in [m] (NaN if the map has none).
-        obstacle_distance: (B, N) d_o in [m] (inf if none).
-        obstacle_angle: (B, N) signed alpha_o in [rad] (0 if none).
+        obstacle: (B, N, 2) nearest point of an obstacle cell or of the map's edge in [m]
+            (the robot's own position when it stands on a cell or beyond the edge).
+        obstacle_distance: (B, N) d_o, the distance to that point, in [m].
+        obstacle_angle: (B, N) signed alpha_o in [rad] (0 at distance 0).
+        cell_distance: (B, N) distance to the nearest point of a non-traversable cell in [m]
+            (0 on a cell, inf on a map without obstacles): the collision rule's distance.
         episode: (B,) index of each row's episode in the whole batch (rows may be a subset,
             e.g. only the episodes still running); controllers with per-episode parameters
             use it to pick theirs.
@@ -51,6 +60,7 @@ class Observation:
     obstacle: np.ndarray
     obstacle_distance: np.ndarray
     obstacle_angle: np.ndarray
+    cell_distance: np.ndarray
     episode: np.ndarray
     time_s: np.ndarray
 
@@ -76,7 +86,7 @@ class Sensor:
 
     def __init__(self, worlds: Sequence[World]) -> None:
         self.worlds = list(worlds)
-        self.nearest = NearestObstacleBatch([w.nearest for w in self.worlds])
+        self.clearance = ClearanceField([w.tmap for w in self.worlds])
         self.heading: np.ndarray | None = None
 
     def observe(self, state: TeamState, targets: np.ndarray,
@@ -105,8 +115,8 @@ class Sensor:
         moving_heading = np.arctan2(vel[..., 1], vel[..., 0])
         heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading[rows])
         self.heading[rows] = heading
-        obs_pos, obs_dist = self.nearest.query(pos, rows)
-        ovec = np.where(np.isfinite(obs_pos), obs_pos - pos, 0.0)
+        obs_pos, obs_dist, cell_dist = self.clearance.sense(pos, rows)
+        ovec = obs_pos - pos
         return Observation(
             position=pos,
             velocity=vel,
@@ -117,6 +127,7 @@ class Sensor:
             obstacle=obs_pos,
             obstacle_distance=obs_dist,
             obstacle_angle=relative_angle(heading, ovec),
+            cell_distance=cell_dist,
             episode=rows,
             time_s=np.full(rows.shape, float(time_s)),
         )

@@ -40,7 +40,8 @@ class EpisodeResult:
         commands: (T, N, 2) commands applied after each sample in [m/s] (0 at the end).
         box_pos: (T, 3) box centre in [m].
         box_quat: (T, 4) box orientation (w, x, y, z).
-        obstacle_distance: (T, N) each robot's nearest-obstacle distance in [m].
+        obstacle_distance: (T, N) each robot's distance to the nearest point of an obstacle
+            cell in [m] (what the collision rule reads; inf on a map without obstacles).
         target_distance: (T, N) each robot's distance to its target in [m].
         energy_j: (T,) cumulative positive actuator work in [J] (NaN if not modelled).
     """

@@ -68,11 +68,6 @@ class _Limits:
         self.goals = np.stack([w.scenario.team.target for w in worlds])
         self.goal_centre = self.goals.mean(axis=1)  # (B, 2)
         self.extent = np.array([w.elevation.extent for w in worlds])  # (B, 2) [m]
-        self.half_cell = np.array([(w.tmap.dx / 2, w.tmap.dy / 2) for w in worlds])  # (B, 2)
-        # a robot on an obstacle cell is within its half diagonal of the cell's centre, so
-        # the cell test can add collisions only where that is more than the threshold
-        self.cell_test = bool((np.hypot(self.half_cell[:, 0], self.half_cell[:, 1])
-                               > self.thr).any())
         self.max_steps = int(math.ceil(float(self.max_time.max()) / dt - 1e-9))
 
 
@@ -89,16 +84,9 @@ def _broken(state: TeamState, h: _Histories, lim: _Limits, k: int, dt: float) ->
 
 
 def _collided(obs: Observation, lim: _Limits, live: np.ndarray, b_n: int) -> np.ndarray:
-    """Within the threshold of an obstacle cell's centre, or on the cell itself (which matters
-    only for cells wider than the threshold): the nearest centre of a point in a cell is that
-    cell's."""
+    """Within the threshold of the nearest point of an obstacle cell (0 on the cell)."""
     collided = np.zeros(b_n, dtype=bool)
-    near = obs.obstacle_distance <= lim.thr[live, None]
-    if lim.cell_test:
-        off = np.abs(obs.obstacle - obs.position)  # NaN where the map has no obstacle
-        near |= ((off[..., 0] <= lim.half_cell[live, 0, None])
-                 & (off[..., 1] <= lim.half_cell[live, 1, None]))
-    collided[live] = near.any(axis=1)
+    collided[live] = (obs.cell_distance <= lim.thr[live, None]).any(axis=1)
     return collided
 
 
@@ -123,7 +111,7 @@ def _record(h: _Histories, k: int, state: TeamState, obs: Observation, broken: n
     if k > 0 and bad.any():
         for arr in (h.pos, h.box, h.quat):
             arr[k, bad] = arr[k - 1, bad]
-    h.dobs[k, live], h.energy[k] = obs.obstacle_distance, state.energy_j
+    h.dobs[k, live], h.energy[k] = obs.cell_distance, state.energy_j
     # success is judged against each robot's own final target, whatever it steers to
     gap = h.pos[k, ..., :2] - goals
     err = np.hypot(gap[..., 0], gap[..., 1])
@@ -144,8 +132,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     Termination, checked at every control step in this order: physics failure (a MuJoCo
     warning, a non-finite state, or a robot faster than RUNAWAY_SPEED_FACTOR times its speed
     cap or moving that far in one control period; the history then keeps the last valid
-    state), a robot off the map, a robot within the collision threshold of an obstacle cell's
-    centre or on such a cell, every robot within tolerance of its target (success), the
+    state), a robot off the map, a robot within the collision threshold of the nearest point of
+    an obstacle cell (or on one), every robot within tolerance of its target (success), the
     stall rule, the time limit. The loop has a step cap of ``ceil(max_time_s / control_dt_s)``.
 
     Args:

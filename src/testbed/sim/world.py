@@ -16,6 +16,7 @@ from testbed.errors import ScenarioError, TerrainError
 from testbed.scenario.load import load_scenario
 from testbed.scenario.spec import MapSpec, Scenario
 from testbed.sim.layout import Layout, build_layout
+from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.nearest import NearestObstacle
 from testbed.terrain.sources import build_elevation
@@ -302,7 +303,8 @@ def load_world(path: str | Path) -> World:
 
 def check_clearance(world: World) -> None:
     """Check that every start and target is farther than the collision threshold from every
-    obstacle (an episode would otherwise end in a collision at once, or never succeed).
+    obstacle cell, measured as the collision rule does, to the cell's nearest point (an
+    episode would otherwise end in a collision at once, or never succeed).
 
     Raises:
         ScenarioError: Naming the first robot and position that fails.
@@ -310,7 +312,8 @@ def check_clearance(world: World) -> None:
     sc = world.scenario
     thr = sc.limits.collision_threshold_m
     for label, pts in (("initial", sc.team.initial), ("target", sc.team.target)):
-        _, dist = world.nearest.query(pts)
+        _, _, dist = ClearanceField([world.tmap]).sense(np.asarray(pts, float)[None])
+        dist = dist[0]
         for i in np.nonzero(dist <= thr)[0]:
             raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is "
                                 f"{dist[i]:.2f} m from an obstacle, within the collision "
