@@ -4,7 +4,8 @@ Run: ``python bench/run_all.py [--quick] [--only NAME ...] [--out bench.md]``. E
 runs in its own process (so that one's caches and threads do not touch the next), with the
 machine and the versions printed first, as every table of BENCHMARKS.md states them.
 ``--quick`` runs the short variants (for a smoke test; the tables of BENCHMARKS.md use the
-defaults). The whole default run takes about 10 minutes on 2 vCPUs.
+defaults). The whole default run takes about 20 minutes on the 2-vCPU machine of
+BENCHMARKS.md.
 """
 
 from __future__ import annotations
