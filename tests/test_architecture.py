@@ -77,15 +77,19 @@ def test_modules_are_small(name: str) -> None:
     assert MODULES[name].read_text().count("\n") <= 400, name
 
 
+# the names of the development machine's folder beside the checkout, built from parts so that
+# this file, which looks for them, does not itself contain them
+_BESIDE = (".." + "/" + "shared", "parent / " + '"' + "shared" + '"')
+
+
 def test_nothing_reads_beside_the_repository() -> None:
     """Every file a test, script or benchmark needs is in the repository: no code names the
-    development machine's ``../shared`` folder (a user's clone has nothing beside it)."""
+    development machine's folder beside the checkout (a user's clone has nothing beside it)."""
     offenders = []
     for top in ("src", "tests", "scripts", "bench", ".ci"):
         for path in (REPO / top).rglob("*"):
-            if path.is_file() and path.suffix in (".py", ".sh", ".toml", "") and path != Path(
-                    __file__).resolve() and (
-                    "../shared" in path.read_text(errors="ignore")
-                    or "parent / \"shared\"" in path.read_text(errors="ignore")):
-                offenders.append(str(path.relative_to(REPO)))
+            if path.is_file() and path.suffix in (".py", ".sh", ".toml", ""):
+                text = path.read_text(errors="ignore")
+                if any(name in text for name in _BESIDE):
+                    offenders.append(str(path.relative_to(REPO)))
     assert offenders == []

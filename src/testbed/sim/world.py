@@ -311,9 +311,9 @@ def check_clearance(world: World) -> None:
     """
     sc = world.scenario
     thr = sc.limits.collision_threshold_m
+    field = ClearanceField([world.tmap])  # one KD-tree for both sets of positions
     for label, pts in (("initial", sc.team.initial), ("target", sc.team.target)):
-        _, _, dist = ClearanceField([world.tmap]).sense(np.asarray(pts, float)[None])
-        dist = dist[0]
+        dist = field.sense(np.asarray(pts, float)[None])[2][0]
         for i in np.nonzero(dist <= thr)[0]:
             raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is "
                                 f"{dist[i]:.2f} m from an obstacle, within the collision "
