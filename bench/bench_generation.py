@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from testbed._repo import scenarios_dir
-from testbed.control.files import default_controller_path, load_controller
+from testbed.control.files import load_controller, reactive_controller_path
 from testbed.control.gfs import GFSController
 from testbed.control.sensing import Sensor
 from testbed.sim.physics import mujoco as mj_backend
@@ -50,7 +50,7 @@ def main() -> None:
     p.add_argument("--sigma", type=float, default=0.005)
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args()
-    best = load_controller(str(default_controller_path()))[0].genomes[0]
+    best = load_controller(str(reactive_controller_path()))[0].genomes[0]
     rng = np.random.default_rng(a.seed)
     pop = np.clip(best + rng.normal(0.0, a.sigma, (a.genomes, best.size)), 0.0, 1.0)
     pop[0] = best

@@ -13,12 +13,20 @@ candidate passes when, for each scenario (by default test-1..3, which share one 
   below the path the paper reports;
 * obstacles cover at least ``--min-obstacles`` of the map.
 
+With ``--rigid-band LO HI`` (the criterion of the test map since issue 16) the bound on the
+per-robot shortest paths is replaced by one on the rigid team's: the shortest collision-free
+motion of the whole team (`testbed.planning.lattice`, every robot more than the collision
+threshold from obstacles and the map's edge, the turn from start to target yaw included)
+must detour between LO and HI times the paper's detour (ratio - 1) in every scenario. No
+controller takes part.
+
 Run: ``python scripts/design_map.py --seeds 0 200``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -52,6 +60,17 @@ def max_slope_near(world, radius: float) -> float:
     return float(np.nanmax(t.slope_deg[near]))
 
 
+def rigid_ratio(world) -> float:  # noqa: ANN001
+    """The rigid team's shortest collision-free total path over the straight lines' (inf
+    without a plan)."""
+    from testbed.results.benchmark import plan_for
+
+    plan = plan_for(world)
+    straight = float(np.linalg.norm(world.scenario.team.target - world.start_positions(),
+                                    axis=1).sum())
+    return plan.length_m / straight if plan is not None else float("inf")
+
+
 def _share(text: str) -> float:
     value = finite_float(text)
     if not 0.0 <= value <= 1.0:
@@ -77,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--optimal-share", type=_share, default=0.5, help="in [0, 1]")
     p.add_argument("--verbose", action="store_true")
     p.add_argument("--min-obstacles", type=_share, default=0.10, help="in [0, 1]")
+    p.add_argument("--rigid-band", type=finite_float, nargs=2, default=None,
+                   metavar=("LO", "HI"), help="the rigid team's shortest detour must lie in "
+                   "LO..HI times the paper's (replaces --optimal-share)")
     a = p.parse_args(argv)
     if not 0.0 < a.hurst < 1.0 or min(a.relief, a.cutoff, a.clearance) < 0:
         p.error("need 0 < --hurst < 1 and --relief, --cutoff and --clearance >= 0")
@@ -109,16 +131,26 @@ def _check_seed(seed: int, base: list, a) -> None:
         frac = float(world.tmap.obstacles.mean())
         chk = check_scenario_map(world)
         slope = max_slope_near(world, 1.5)
-        bound = 1.0 + a.optimal_share * (paper_ratio(sc.name) - 1.0)
+        detour = paper_ratio(sc.name) - 1.0
+        # the per-robot paths' bound only without the rigid band: their grid lengths run up
+        # to 1.3% long, more than the band of a short detour is wide
+        bound = math.inf if a.rigid_band else 1.0 + a.optimal_share * detour
         good = (frac >= a.min_obstacles and chk.shortest_ratio <= bound
                 and chk.start_clearance_m >= a.clearance and chk.goal_clearance_m >= a.clearance
                 and slope <= a.flat
                 and chk.straight_line_blocked(sc.limits.collision_threshold_m)
                 and chk.corridor_exists)
-        notes.append(f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/"
-                     f"{chk.goal_clearance_m:.1f} line {chk.straight_min_distance_m:.2f}"
-                     f" corr {chk.corridor_exists} best {chk.shortest_ratio:.3f}"
-                     f" (<= {bound:.3f})")
+        note = (f"{sc.name}: slope {slope:.1f} clr {chk.start_clearance_m:.1f}/"
+                f"{chk.goal_clearance_m:.1f} line {chk.straight_min_distance_m:.2f}"
+                f" corr {chk.corridor_exists} best {chk.shortest_ratio:.3f}")
+        if a.rigid_band and good:  # the planner only where the cheap checks pass
+            rigid = rigid_ratio(world)
+            lo, hi = (1.0 + b * detour for b in a.rigid_band)
+            good = lo <= rigid <= hi
+            note += f" rigid {rigid:.4f} (in {lo:.4f}..{hi:.4f})"
+        elif not a.rigid_band:
+            note += f" (<= {bound:.3f})"
+        notes.append(note)
         ok &= good
         if not ok and not a.verbose:
             break

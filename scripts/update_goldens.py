@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from testbed._repo import PAPER_SCENARIOS, file_sha256, package_versions, scenarios_dir
-from testbed.control.files import default_controller_path, load_controller
+from testbed.control.files import load_controller, reactive_controller_path
 from testbed.episodes.runner import run_episode
 from testbed.results.regression import (
     EARLY_MARGIN,
@@ -45,7 +45,7 @@ NO_AVX512 = {"NPY_DISABLE_CPU_FEATURES": "X86_V4"}  # NumPy's AVX-512 kernels of
 
 def _records() -> dict:
     """This process's record of every scenario's episode."""
-    controller, _ = load_controller(None)
+    controller, _ = load_controller(str(reactive_controller_path()))
     out = {}
     for name in PAPER_SCENARIOS:
         world = build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
@@ -84,7 +84,7 @@ def _has_avx512() -> bool:
 
 def write() -> None:
     """Write the golden file."""
-    path = default_controller_path()
+    path = reactive_controller_path()
     if path is None:
         raise SystemExit("no trained controller in models/")
     controller, _ = load_controller(str(path))

@@ -25,8 +25,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--maps", type=int_at_least(0), default=100,
                    help="generated maps (default 100; seeds from --seed on)")
     p.add_argument("--seed", type=int_at_least(0), default=5000, help="the first map's seed")
-    p.add_argument("--scenario", type=path_arg, action="append", default=[],
-                   help="a scenario file that counts as a map too (repeatable)")
+    p.add_argument("--scenario", type=path_arg, nargs="+", action="extend", default=[],
+                   help="scenario files that count as maps too (repeatable)")
     p.add_argument("--controller", type=_controller, action="append", default=[],
                    metavar="NAME=FILE",
                    help="a controller to run (repeatable; FILE may be 'apf', a controller "
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         from testbed._io import prepare_out_dir
         from testbed.control.files import load_controller
         from testbed.errors import TestbedError
-        from testbed.results.benchmark import GUIDED, BenchmarkSettings, run_benchmark
+        from testbed.results.benchmark import GUIDED, BenchmarkSettings, as_guided, run_benchmark
         from testbed.sim.world import load_world
         from testbed.training.executors import make_executor
 
@@ -61,8 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         if len(set(names)) != len(names) or "planner" in names or "map" in names:
             raise TestbedError(f"--controller names must differ and not be 'planner' or "
                                f"'map', got {', '.join(names)}")
-        for _, source in controllers:
-            load_controller(source.removeprefix(GUIDED))  # every file loads, before any episode
+        for _, source in controllers:  # every file loads, before any episode
+            as_guided(load_controller(source.removeprefix(GUIDED))[0], source.startswith(GUIDED))
         scenarios = tuple(str(s.resolve()) for s in args.scenario)
         for s in scenarios:
             load_world(s)  # and every scenario builds

@@ -12,6 +12,7 @@ from testbed.sim.physics import BACKENDS
 from testbed.training.executors import EXECUTOR_NAMES
 
 _INITS = ("expert", "random")  # testbed.training.run.INITS (a test checks they agree)
+_MODES = ("guided", "reactive")  # testbed.training.run.MODES (a test checks they agree)
 _CHUNK_SIZE = 128  # testbed.training.ga.config.GAConfig.chunk_size (a test checks they agree)
 
 
@@ -21,17 +22,29 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def _parser() -> ArgParser:
     p = ArgParser(prog="python -m testbed.train", description=__doc__)
+    p.add_argument("--mode", choices=_MODES, default=None,
+                   help="guided (default): a planner-guided GFS on generated maps, per-map "
+                        "fitness, open-to-cluttered curriculum; reactive: the paper's GFS on "
+                        "the paper's scenarios")
+    p.add_argument("--maps", type=int_at_least(0), default=None,
+                   help="generated training maps of a guided run (default 20 without "
+                        "--scenarios; seeds 20000 on, apart from the benchmark's)")
+    p.add_argument("--map-size", type=float, default=100.0, metavar="METRES",
+                   help="side of the generated training maps (default 100)")
     p.add_argument("--scenarios", nargs="+", type=scenario_argument,
-                   help=f"scenario files or names in scenarios/ (default: "
-                        f"{' '.join(DEFAULT_TRAINING)})")
+                   help=f"scenario files or names in scenarios/ (reactive default: "
+                        f"{' '.join(DEFAULT_TRAINING)}; guided: they count with --maps)")
     p.add_argument("--physics", choices=BACKENDS, default=None, help="default mujoco")
     p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
     p.add_argument("--workers", type=int_at_least(1), default=None,
                    help="worker processes (process, ray)")
-    p.add_argument("--population", type=int_at_least(2), default=None, help="default 64")
-    p.add_argument("--generations", type=int_at_least(0), default=None, help="default 100")
+    p.add_argument("--population", type=int_at_least(2), default=None,
+                   help="default 32 guided, 64 reactive")
+    p.add_argument("--generations", type=int_at_least(0), default=None,
+                   help="over all curriculum stages (default 20 guided, 100 reactive)")
     p.add_argument("--stall", type=int_at_least(1), default=None,
-                   help="stop after this many generations without improvement (default 20)")
+                   help="stop a stage after this many generations without improvement "
+                        "(default 8 guided, 20 reactive)")
     p.add_argument("--seed", type=int_at_least(0), default=None, help="default 0")
     p.add_argument("--chunk-size", type=int_at_least(1), default=None,
                    help="most genomes per lockstep batch (memory bound; a generation is split "
@@ -60,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         from testbed.training.run import TrainSettings, train
 
         settings = TrainSettings(
+            mode=args.mode, maps=args.maps, map_size_m=args.map_size,
             scenarios=tuple(args.scenarios) if args.scenarios else None,
             physics=args.physics, executor=args.executor, workers=args.workers,
             population=args.population, generations=args.generations, stall=args.stall,
@@ -73,8 +87,10 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             signal.signal(signal.SIGTERM, previous)
         doc = json.loads(path.read_text())
-        print(f"best fitness {doc['fitness']:.2f} m; terms "
-              + ", ".join(f"{k} {v:.2f}" for k, v in doc["fitness_terms"].items() if v))
+        per_map = bool(doc["training"].get("map_cap"))
+        unit, digits = ("plan lengths", 3) if per_map else ("m", 2)
+        print(f"best fitness {doc['fitness']:.{digits}f} {unit}; terms "
+              + ", ".join(f"{k} {v:.{digits}f}" for k, v in doc["fitness_terms"].items() if v))
         tr = doc["training"]
         wall, step = tr["wall_s_this_session"], tr["mj_step_s_this_session"]
         note = f", mj_step {step:.0f} s, wall / mj_step {wall / step:.2f}" if step else ""

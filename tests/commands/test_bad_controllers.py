@@ -65,3 +65,42 @@ def test_bad_gfs_numbers(write_scenario, flat_doc, tmp_path, capsys, universe: s
     one_line(capsys, evaluate_cli.main(["--scenario", str(write_scenario(flat_doc)),
                                          "--controller", str(bad), "--physics", "kinematic",
                                          "--out", str(tmp_path / "e")]), str(bad))
+
+
+@pytest.mark.parametrize(("guidance", "fragment"), [
+    ('"near"', "'guidance' must be an object"),
+    ('{"margin_m": -0.5}', "'margin_m' must be a finite number >= 0"),
+    ('{"lookahead_m": NaN}', "'lookahead_m' must be a finite number > 0"),
+    ('{"headings": 7.5}', "'headings' must be an integer"),
+    ('{"speed": 2}', "unknown guidance setting 'speed'"),
+], ids=["not-an-object", "negative-margin", "nan-lookahead", "fractional-headings",
+        "unknown-key"])
+def test_bad_guidance(write_scenario, flat_doc, tmp_path, capsys, guidance: str,
+                      fragment: str) -> None:
+    doc = json.loads((REPO / "models" / "controller.json").read_text())
+    text = json.dumps({**doc, "guidance": "@"}).replace('"@"', guidance)
+    bad = tmp_path / "c.json"
+    bad.write_text(text)
+    one_line(capsys, evaluate_cli.main(["--scenario", str(write_scenario(flat_doc)),
+                                         "--controller", str(bad), "--physics", "kinematic",
+                                         "--out", str(tmp_path / "e")]), fragment)
+
+
+def test_a_guided_file_drives_along_its_plan(write_scenario, flat_doc, tmp_path) -> None:
+    """A controller file with a guidance object loads as a guided GFS, and the runner binds
+    it to its map: on the flat map its robots follow the plan and arrive."""
+    from testbed.control.files import load_controller
+    from testbed.control.guided import GuidedController
+    from testbed.episodes.metrics import episode_metrics
+    from testbed.episodes.runner import run_episode
+    from testbed.sim.world import load_world
+
+    doc = json.loads((REPO / "models" / "controller.json").read_text())
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({**doc, "guidance": {"lookahead_m": 3.0}}))
+    ctrl, _ = load_controller(str(path))
+    assert isinstance(ctrl, GuidedController) and ctrl.guidance.lookahead_m == 3.0
+    with pytest.raises(TypeError, match="bound"):
+        ctrl(None)
+    world = load_world(write_scenario(flat_doc))
+    assert episode_metrics(run_episode(world, ctrl, "kinematic"), world).success

@@ -34,16 +34,18 @@ def test_bad_training_option(tmp_path, capsys, option: str, value: str, fragment
 def test_zero_generations_trains_none(tmp_path, write_scenario, flat_doc) -> None:
     """--generations 0 evaluates the first generation only (it used to mean the default)."""
     path = write_scenario(flat_doc)
-    assert train_cli.main(["--scenarios", str(path), "--physics", "kinematic", "--population",
-                           "4", "--generations", "0", "--out", str(tmp_path / "r")]) == 0
+    assert train_cli.main(["--mode", "reactive", "--scenarios", str(path), "--physics",
+                           "kinematic", "--population", "4", "--generations", "0", "--out",
+                           str(tmp_path / "r")]) == 0
     doc = json.loads((tmp_path / "r" / "controller.json").read_text())
     assert doc["training"]["ga"]["generations"] == 0
     assert doc["training"]["generations_run"] <= 1
 
 
 def _train(small: Path, out: Path, *extra: str) -> int:
-    return train_cli.main(["--scenarios", str(small), "--physics", "kinematic", "--population",
-                           "6", "--generations", "2", "--seed", "4", "--out", str(out), *extra])
+    return train_cli.main(["--mode", "reactive", "--scenarios", str(small), "--physics",
+                           "kinematic", "--population", "6", "--generations", "2", "--seed", "4",
+                           "--out", str(out), *extra])
 
 
 def test_resume_with_a_damaged_checkpoint_prints_only_the_error(write_scenario, flat_doc,

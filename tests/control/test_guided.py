@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from testbed.control.files import load_controller
+from testbed.control.files import load_controller, reactive_controller_path
 from testbed.control.guided import GuidedGFS, RobotPaths
 from testbed.control.sensing import Observation
 from testbed.episodes.metrics import episode_metrics
@@ -12,6 +12,11 @@ from testbed.episodes.runner import run_episode
 from testbed.planning.lattice import LatticePlanner
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
+
+
+def _reactive():
+    """The shipped reactive GFS (the genome these tests steer)."""
+    return load_controller(str(reactive_controller_path()))[0]
 
 
 def _line_paths(n: int = 2) -> RobotPaths:
@@ -33,7 +38,7 @@ def _obs(pos: np.ndarray) -> Observation:
 
 
 def test_targets_lead_by_the_look_ahead_and_end_at_the_path_end() -> None:
-    ctrl = GuidedGFS(load_controller(None)[0], [_line_paths()], lookahead_m=4.0)
+    ctrl = GuidedGFS(_reactive(), [_line_paths()], lookahead_m=4.0)
     tgt = ctrl.targets(_obs(np.array([[3.1, 0.4], [1.0, 10.0]])))
     np.testing.assert_allclose(tgt[0], [[7.0, 0.0], [5.0, 10.0]])
     tgt = ctrl.targets(_obs(np.array([[18.0, 0.0], [19.0, 10.0]])))
@@ -41,7 +46,7 @@ def test_targets_lead_by_the_look_ahead_and_end_at_the_path_end() -> None:
 
 
 def test_progress_never_goes_back_and_a_lost_robot_finds_its_place() -> None:
-    ctrl = GuidedGFS(load_controller(None)[0], [_line_paths(1)], lookahead_m=2.0)
+    ctrl = GuidedGFS(_reactive(), [_line_paths(1)], lookahead_m=2.0)
     ctrl.targets(_obs(np.array([[10.0, 0.0]])))
     # a step back, still near its place: progress holds
     assert ctrl.targets(_obs(np.array([[8.5, 0.5]])))[0, 0, 0] == 12.0
@@ -51,10 +56,10 @@ def test_progress_never_goes_back_and_a_lost_robot_finds_its_place() -> None:
 
 def test_each_robot_uses_only_its_own_path_and_position() -> None:
     paths = _line_paths()
-    ctrl_a = GuidedGFS(load_controller(None)[0], [paths])
+    ctrl_a = GuidedGFS(_reactive(), [paths])
     moved = paths.points.copy()
     moved[:, 1, 1] += 3.0  # robot 2's path elsewhere
-    ctrl_b = GuidedGFS(load_controller(None)[0], [RobotPaths.of(moved)])
+    ctrl_b = GuidedGFS(_reactive(), [RobotPaths.of(moved)])
     pos = np.array([[2.0, 0.0], [2.0, 11.0]])
     a, b = ctrl_a(_obs(pos)), ctrl_b(_obs(pos))
     np.testing.assert_array_equal(a[0, 0], b[0, 0])
@@ -77,6 +82,67 @@ def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_pat
     plan = LatticePlanner(world.tmap, world.layout.offsets, 1.5, spacing_m=1.0,
                           headings=16).plan(world.layout.start, world.layout.goal)
     assert plan is not None
-    guided = GuidedGFS(load_controller(None)[0], [RobotPaths.of(plan.robot_paths)])
+    guided = GuidedGFS(_reactive(), [RobotPaths.of(plan.robot_paths)])
     m = episode_metrics(run_episode(world, guided, "kinematic"), world)
     assert m.success and m.min_obstacle_distance_m > 1.0, m.reason
+
+
+class _LoopReference:
+    """The look-ups written plainly, one robot at a time (the first implementation)."""
+
+    def __init__(self, paths: list[RobotPaths], lookahead_m: float, relocate_m: float) -> None:
+        self.paths, self.lookahead_m, self.relocate_m = paths, lookahead_m, relocate_m
+        self.place: dict[int, np.ndarray] = {}
+
+    def targets(self, episode: np.ndarray, position: np.ndarray) -> np.ndarray:
+        from testbed.control.guided import _WINDOW_M
+
+        out = np.empty(position.shape)
+        for row, e in enumerate(episode):
+            path = self.paths[int(e)]
+            place = self.place.setdefault(int(e), np.zeros(path.points.shape[1], dtype=int))
+            for i in range(path.points.shape[1]):
+                along = path.along[:, i]
+                at = place[i]
+                end = int(np.searchsorted(along, along[at] + _WINDOW_M, side="right"))
+                pts = path.points[at:end, i]
+                gap = np.hypot(pts[:, 0] - position[row, i, 0], pts[:, 1] - position[row, i, 1])
+                j = int(gap.argmin())
+                if gap[j] <= self.relocate_m:
+                    place[i] = at + j
+                else:
+                    whole = np.hypot(path.points[:, i, 0] - position[row, i, 0],
+                                     path.points[:, i, 1] - position[row, i, 1])
+                    place[i] = int(whole.argmin())
+                goal = along[place[i]] + self.lookahead_m
+                k = min(int(np.searchsorted(along, goal)), len(along) - 1)
+                out[row, i] = path.points[k, i]
+        return out
+
+
+def _wiggly(rng: np.random.Generator, m: int, n: int) -> RobotPaths:
+    """Random robot paths with uneven steps, repeated samples and turns back."""
+    steps = rng.normal(0.3, 0.25, size=(m - 1, n, 2)) * rng.integers(0, 2, size=(m - 1, n, 1))
+    return RobotPaths.of(np.concatenate([np.zeros((1, n, 2)), np.cumsum(steps, axis=0)]))
+
+
+def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
+    rng = np.random.default_rng(3)
+    paths = [_wiggly(rng, m, 4) for m in (120, 40, 300)]
+    for lookahead in (0.7, 4.0, 9.0):
+        ctrl = GuidedGFS(_reactive(), paths, lookahead_m=lookahead)
+        ref = _LoopReference(paths, lookahead, ctrl.relocate_m)
+        pos = np.zeros((3, 4, 2))
+        for step in range(200):
+            live = np.flatnonzero(rng.random(3) < 0.8) if step % 7 else np.arange(3)
+            pos += rng.normal(0.15, 0.6, size=pos.shape)
+            if step % 50 == 25:
+                pos[0, 2] += 8.0  # a robot pushed far off its path: it relocates
+            z = np.zeros((live.size, 4))
+            obs = Observation(position=pos[live], velocity=np.zeros((live.size, 4, 2)),
+                              heading=z, target=pos[live], target_distance=z,
+                              target_angle=z, obstacle=pos[live],
+                              obstacle_distance=z + 50.0, obstacle_angle=z,
+                              cell_distance=z + 50.0, episode=live,
+                              time_s=np.zeros(live.size))
+            np.testing.assert_array_equal(ctrl.targets(obs), ref.targets(live, pos[live]))

@@ -84,6 +84,7 @@ def test_wilson_interval() -> None:
     (["--controller", "nonsense"], "NAME=FILE"),
     (["--controller", "a=missing.json"], "missing.json"),
     (["--controller", "planner=apf"], "must differ"),
+    (["--controller", "x=guided:apf"], "guided: needs a GFS"),
     (["--maps", "0"], "nothing to run"),
     (["--maps", "-1"], "--maps"),
 ])
@@ -94,3 +95,36 @@ def test_bad_benchmark_input_is_one_line(tmp_path: Path, capsys, argv: list[str]
     except SystemExit as exc:
         code = exc.code
     one_line(capsys, code, fragment)
+
+
+def test_a_guided_gfs_plans_each_map_itself(tmp_path: Path) -> None:
+    """``guided:FILE`` steers that GFS along each map's own plan (with its margin), and a
+    guided controller file runs as it is; ``guided:apf`` is refused."""
+    from testbed.control.files import reactive_controller_path
+
+    reactive = str(reactive_controller_path())
+    guided_file = tmp_path / "g.json"
+    guided_file.write_text(json.dumps({**json.loads(Path(reactive).read_text()),
+                                       "guidance": {}}))
+    settings = BenchmarkSettings(maps=2, seed=7, controllers=(
+        ("prefixed", "guided:" + reactive), ("file", str(guided_file))), physics="kinematic",
+        chunk=2, map_size_m=30.0, headings=16)
+    run_benchmark(settings, tmp_path, SerialExecutor())
+    doc = json.loads((tmp_path / "benchmark.json").read_text())["controllers"]
+    assert doc["prefixed"]["n"] == doc["file"]["n"] == 2
+    rows = {(r["controller"], r["map"]): r for r in read_rows(tmp_path)}
+    for m in ("gen-7", "gen-8"):  # the default guidance either way: the same episodes
+        a, b = rows[("prefixed", m)], rows[("file", m)]
+        assert {k: v for k, v in a.items() if k not in ("controller", "wall_s")} == {
+            k: v for k, v in b.items() if k not in ("controller", "wall_s")}
+    bad = BenchmarkSettings(**{**settings.__dict__, "controllers": (("x", "guided:apf"),)})
+    out = tmp_path / "bad"
+    out.mkdir()
+    with pytest.raises(RunError, match="guided: needs a GFS"):
+        run_benchmark(bad, out, SerialExecutor())
+
+
+def test_the_benchmark_command_knows_the_guided_file_name() -> None:
+    from testbed.control.files import GUIDED_FILE
+
+    assert benchmark_cli._GUIDED_FILE == GUIDED_FILE

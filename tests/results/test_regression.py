@@ -19,7 +19,7 @@ import pytest
 import testbed.control.sensing
 import testbed.episodes.metrics
 from testbed._repo import RESULT_PACKAGES, file_sha256, package_versions, version_differences
-from testbed.control.files import default_controller_path, load_controller
+from testbed.control.files import load_controller, reactive_controller_path
 from testbed.control.gfs import GFSController
 from testbed.episodes.runner import run_episode
 from testbed.results.regression import (
@@ -42,7 +42,7 @@ GOLDEN = REPO / "tests" / "golden" / "episodes.json"
 
 @pytest.fixture(scope="module")
 def shipped():
-    path = default_controller_path()
+    path = reactive_controller_path()
     assert path is not None, "models/controller.json is missing"
     return path, load_controller(str(path))[0]
 
@@ -209,8 +209,8 @@ _DIGEST_SCRIPT = """
 import sys
 sys.path[:0] = [{tests!r}, {here!r}]
 from test_regression import _history_digest
-from testbed.control.files import load_controller
-print(_history_digest({name!r}, load_controller(None)[0]))
+from testbed.control.files import load_controller, reactive_controller_path
+print(_history_digest({name!r}, load_controller(str(reactive_controller_path()))[0]))
 """
 
 

@@ -106,3 +106,34 @@ def test_a_point_deep_inside_an_obstacle_is_at_zero() -> None:
     trav[2:13, 2:13] = False
     pos, dist = ClearanceField([_tmap(trav, 1.0, 1.0)]).query(np.array([[[7.0, 7.2]]]))
     assert dist[0, 0] == 0.0 and pos[0, 0].tolist() == [7.0, 7.2]
+
+
+@pytest.mark.parametrize("side", ["west", "south"])
+def test_a_point_on_an_obstacle_in_the_first_column_or_row_is_on_it(side: str) -> None:
+    """A band of obstacle along the map's west (south) edge: the first column (row) of cells
+    is deep inside the band, and a point on it is on an obstacle, at cell distance 0."""
+    trav = np.ones((20, 20), dtype=bool)
+    if side == "west":
+        trav[:, :6] = False
+        pt = [0.1, 5.0]
+    else:
+        trav[:6, :] = False
+        pt = [5.0, 0.1]
+    _, dist, cells = ClearanceField([_tmap(trav)]).sense(np.array([[pt]]))
+    assert cells[0, 0] == 0.0 and dist[0, 0] == 0.0
+
+
+def test_the_edge_wins_a_tie() -> None:
+    """Equally far from the map's west edge and from an obstacle's side: the nearest point
+    reported is on the edge (as documented), so the sensed angle is reproducible."""
+    trav = np.ones((20, 20), dtype=bool)
+    trav[:, 6:] = False  # cells from x = 3.0 on: their rectangles start at x = 2.75
+    pos, dist, cells = ClearanceField([_tmap(trav)]).sense(np.array([[[1.375, 5.0]]]))
+    assert dist[0, 0] == cells[0, 0] == 1.375
+    assert pos[0, 0].tolist() == [0.0, 5.0]
+
+
+def test_a_batch_of_no_maps_answers_an_empty_query() -> None:
+    """An empty batch (every episode of a batch done) is a valid field with nothing in it."""
+    pos, dist, cells = ClearanceField([]).sense(np.zeros((0, 4, 2)))
+    assert pos.shape == (0, 4, 2) and dist.shape == cells.shape == (0, 4)

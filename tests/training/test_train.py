@@ -64,8 +64,9 @@ def test_tolerance_penalty_grows_with_distance(small: Path) -> None:
 
 
 def _cli(small: Path, out: Path, *extra: str) -> int:
-    return train_cli.main(["--scenarios", str(small), "--physics", "kinematic", "--population",
-                           "6", "--generations", "3", "--seed", "4", "--out", str(out), *extra])
+    return train_cli.main(["--mode", "reactive", "--scenarios", str(small), "--physics",
+                           "kinematic", "--population", "6", "--generations", "3", "--seed", "4",
+                           "--out", str(out), *extra])
 
 
 def test_train_cli_outputs(small: Path, tmp_path: Path) -> None:
@@ -249,10 +250,11 @@ def test_the_train_command_knows_the_library_defaults() -> None:
     """The command keeps a few defaults of its own, so that --help is quick; they agree."""
     from testbed import train
     from testbed.training.ga.config import GAConfig
-    from testbed.training.run import INITS
+    from testbed.training.run import INITS, MODES
 
     assert train._CHUNK_SIZE == GAConfig.chunk_size
     assert train._INITS == INITS
+    assert train._MODES == MODES
 
 
 @pytest.mark.parametrize("extra", [["--population", "8"], ["--seed", "7"], ["--physics", "mujoco"],

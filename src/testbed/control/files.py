@@ -13,16 +13,26 @@ from testbed.control.apf import APF_PARAMETERS, APFController
 from testbed.control.base import Controller
 from testbed.control.genome import N_GENES, Universes, fis_pair
 from testbed.control.gfs import GFSController
+from testbed.control.guided import GuidedController
 from testbed.errors import ControllerFileError, finite_number, read_text_file
+from testbed.planning.guide import Guidance
 
 BUILTIN = ("apf",)
-DEFAULT_CONTROLLER_FILE = "controller.json"  # the trained controller shipped in models/
+REACTIVE_FILE = "controller.json"  # the reactive GFS shipped in models/ (the paper's method)
+GUIDED_FILE = "controller_guided.json"  # the planner-guided GFS shipped in models/
+
+
+def reactive_controller_path() -> Path | None:
+    """The reactive GFS shipped in models/, if there is one."""
+    path = models_dir() / REACTIVE_FILE
+    return path if path.exists() else None
 
 
 def default_controller_path() -> Path | None:
-    """The trained controller shipped in models/, if there is one."""
-    path = models_dir() / DEFAULT_CONTROLLER_FILE
-    return path if path.exists() else None
+    """The best controller shipped in models/: the planner-guided GFS, else the reactive
+    one (None if neither is shipped)."""
+    path = models_dir() / GUIDED_FILE
+    return path if path.exists() else reactive_controller_path()
 
 
 def controller_from_dict(data: Any, where: str) -> Controller:
@@ -55,8 +65,9 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
     """Resolve a ``--controller`` argument.
 
     Args:
-        arg: "apf", a path to a controller JSON file, or None for the trained controller
-            shipped in models/ (the APF baseline if none is shipped).
+        arg: "apf", a path to a controller JSON file, or None for the best trained
+            controller shipped in models/ (`default_controller_path`; the APF baseline if
+            none is shipped).
 
     Returns:
         (controller, a description of where it came from).
@@ -92,9 +103,10 @@ def with_baseline(controller: Controller) -> list[tuple[str, Controller]]:
                                                                ("apf", baseline)]
 
 
-def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any]
-                    ) -> dict[str, Any]:
-    """A controller file's JSON document for one genome (with the decoded FISs)."""
+def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any],
+                    guidance: Guidance | None = None) -> dict[str, Any]:
+    """A controller file's JSON document for one genome (with the decoded FISs); with
+    ``guidance``, a planner-guided GFS."""
     from testbed.control.fis.dicts import fis_to_dict
 
     f1, f2 = fis_pair(genome, universes)
@@ -103,6 +115,7 @@ def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, A
         "format_version": 1,
         "genome": [float(v) for v in np.asarray(genome, dtype=float)],
         "universes": {k: float(v) for k, v in universes.__dict__.items()},
+        **({} if guidance is None else {"guidance": guidance.to_dict()}),
         "fis": {"target": fis_to_dict(f1), "obstacle": fis_to_dict(f2)},
         **extra,
     }
@@ -112,12 +125,19 @@ UNIVERSE_MAX_M = 1e5  # largest distance universe in a controller file [m]
 UNIVERSE_MAX_MPS = 1e3  # largest speed universe [m/s]
 
 
-def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
-    """Rebuild a GFS controller from its file; the genome is authoritative.
+def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController | GuidedController:
+    """Rebuild a GFS controller from its file; the genome is authoritative. A file with a
+    ``guidance`` object is a planner-guided GFS.
 
     Raises:
-        ControllerFileError: For a missing or malformed genome or universes.
+        ControllerFileError: For a missing or malformed genome, universes or guidance.
     """
+    guidance = None
+    if "guidance" in data:
+        try:
+            guidance = Guidance.from_dict(data["guidance"])
+        except (ValueError, TypeError) as exc:
+            raise ControllerFileError(f"{where}: {exc}") from None
     genome = data.get("genome")
     genes = [finite_number(v) for v in genome] if isinstance(genome, list) else []
     if len(genes) != N_GENES or any(v is None or not 0.0 <= v <= 1.0 for v in genes):
@@ -137,4 +157,5 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController:
             raise ControllerFileError(f"{where}: universe {k!r} must be a number in (0, {top:g}],"
                                       f" got {raw[k]!r}")
     universes = Universes(**values)
-    return GFSController(g, universes)
+    gfs = GFSController(g, universes)
+    return gfs if guidance is None else GuidedController(gfs, guidance)

@@ -8,19 +8,29 @@ passing near itself does not make it jump), and its FIS1 target is the point ``l
 further along; once that reaches the path's end, its target is its real target. FIS2 still
 avoids the nearest obstacle. A robot that finds itself more than ``relocate_m`` from its path
 finds its place on the whole path again, from where it is, without asking the others.
+
+`GuidedController` is what a guided controller file loads to: the GFS and its `Guidance`;
+an episode runner binds it to its worlds (`GuidedController.bind`), which plans each world once
+(`testbed.planning.guide`) and gives the `GuidedGFS` that drives.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from testbed.control.gfs import GFSController
 from testbed.control.sensing import Observation, relative_angle
+from testbed.planning.guide import Guidance, guide_points
+
+if TYPE_CHECKING:
+    from testbed.sim.world import World
 
 _WINDOW_M = 6.0  # how far ahead along its path a robot looks for its place [m]
+SPACING_M = 0.25  # a guided robot's path is thinned to samples this far apart [m]
 
 
 @dataclass(frozen=True)
@@ -36,8 +46,15 @@ class RobotPaths:
     along: np.ndarray = field(repr=False)
 
     @classmethod
-    def of(cls, points: np.ndarray) -> RobotPaths:
-        """From (M, N, 2) sampled robot paths (a plan's ``robot_paths``)."""
+    def of(cls, points: np.ndarray, spacing_m: float = 0.0) -> RobotPaths:
+        """From (M, N, 2) sampled robot paths (a plan's ``robot_paths``); with
+        ``spacing_m``, thinned to the first sample of every ``spacing_m`` of the farthest
+        travelling robot's path, and the last."""
+        if spacing_m > 0 and len(points) > 2:
+            step = np.hypot(*np.diff(points, axis=0).transpose(2, 0, 1)).max(axis=1)
+            bins = np.floor(np.concatenate([[0.0], np.cumsum(step)]) / spacing_m)
+            keep = np.flatnonzero(np.diff(bins, prepend=-1.0) > 0)
+            points = points[np.union1d(keep, [len(points) - 1])]
         steps = np.diff(points, axis=0)
         seg = np.hypot(steps[..., 0], steps[..., 1])
         return cls(points, np.concatenate([np.zeros((1, points.shape[1])),
@@ -47,6 +64,11 @@ class RobotPaths:
 @dataclass(frozen=True, eq=False)
 class GuidedGFS:
     """A GFS whose robots steer to look-ahead points of their own paths of a plan.
+
+    Every (episode, robot) keeps its own place on its own path; a step's look-ups for all of
+    them are one gather over a window of ``_span`` samples (enough to hold any stretch of
+    ``max(_WINDOW_M, lookahead_m)`` of any path), so that a batch of many episodes costs no
+    Python loop per robot.
 
     Attributes:
         gfs: The fuzzy controller (FIS1 and FIS2, one genome or one per episode).
@@ -62,34 +84,72 @@ class GuidedGFS:
     lookahead_m: float = 4.0
     relocate_m: float = 3.0
     name: str = "gfs-guided"
-    _place: dict = field(default_factory=dict, repr=False)  # (episode) -> (N,) sample index
+    _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
+    _points: np.ndarray = field(init=False, repr=False)  # (E, M, N, 2), the last repeated
+    _along: np.ndarray = field(init=False, repr=False)  # (E, M, N), +inf beyond a path's end
+    _last: np.ndarray = field(init=False, repr=False)  # (E,) each path's last sample
+    _span: int = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = max((p.points.shape[1] for p in self.paths), default=0)
+        m = max((len(p.along) for p in self.paths), default=1)
+        points = np.zeros((len(self.paths), m, n, 2))
+        along = np.full((len(self.paths), m, n), np.inf)
+        reach = max(_WINDOW_M, self.lookahead_m)
+        span = 1
+        for e, p in enumerate(self.paths):
+            k = len(p.along)
+            points[e, :k], points[e, k:] = p.points, p.points[-1]
+            along[e, :k] = p.along
+            for i in range(p.along.shape[1]):
+                ends = np.searchsorted(p.along[:, i], p.along[:, i] + reach, side="right")
+                span = max(span, int((ends - np.arange(k)).max()) + 1)
+        put = object.__setattr__
+        put(self, "_place", np.zeros((len(self.paths), n), dtype=np.intp))
+        put(self, "_points", points)
+        put(self, "_along", along)
+        put(self, "_last", np.array([len(p.along) - 1 for p in self.paths], dtype=np.intp))
+        put(self, "_span", span)
+
+    def _window(self, e: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ``_span`` samples from each robot's place on: along (R, N, K) and points
+        (R, N, K, 2) (one flat gather: much faster than indexing three axes)."""
+        _, m, n = self._along.shape
+        idx = np.minimum(at[..., None] + np.arange(self._span), m - 1)  # (R, N, K)
+        lin = (e[:, None, None] * m + idx) * n + np.arange(n)[None, :, None]
+        return (np.take(self._along.reshape(-1), lin),
+                np.take(self._points.reshape(-1, 2), lin, axis=0))
 
     def targets(self, obs: Observation) -> np.ndarray:
-        """(B, N, 2) every robot's FIS1 target, from its own position and path."""
-        out = np.empty(obs.position.shape)
-        for row, e in enumerate(obs.episode):
-            path = self.paths[int(e)]
-            place = self._place.setdefault(int(e), np.zeros(path.points.shape[1], dtype=int))
-            for i in range(path.points.shape[1]):
-                place[i] = self._locate(path, i, place[i], obs.position[row, i])
-                goal = path.along[place[i], i] + self.lookahead_m
-                k = min(int(np.searchsorted(path.along[:, i], goal)), len(path.along) - 1)
-                out[row, i] = path.points[k, i]
-        return out
+        """(B, N, 2) every robot's FIS1 target, from its own position and path.
 
-    def _locate(self, path: RobotPaths, i: int, at: int, pos: np.ndarray) -> int:
-        """Robot i's place on its path: the nearest sample in a window ahead of ``at``, or on
-        the whole path when that is farther than ``relocate_m`` (never behind ``at``'s
-        window start: progress only grows, unless the robot is lost)."""
-        along = path.along[:, i]
-        end = int(np.searchsorted(along, along[at] + _WINDOW_M, side="right"))
-        pts = path.points[at:end, i]
-        gap = np.hypot(pts[:, 0] - pos[0], pts[:, 1] - pos[1])
-        j = int(gap.argmin())
-        if gap[j] <= self.relocate_m:
-            return at + j
-        whole = np.hypot(path.points[:, i, 0] - pos[0], path.points[:, i, 1] - pos[1])
-        return int(whole.argmin())
+        A robot's place is the nearest sample of its path no farther along than
+        ``_WINDOW_M`` from where it was (the first such, in a tie), or on the whole path when
+        that is farther than ``relocate_m`` (progress only grows, unless the robot is lost);
+        its target is the first sample at least ``lookahead_m`` along from its place, or
+        its path's last sample.
+        """
+        e = np.asarray(obs.episode, dtype=np.intp)
+        pos = obs.position
+        at = self._place[e]  # (R, N)
+        along, pts = self._window(e, at)
+        start = along[..., :1]  # along[at]
+        gap = np.hypot(pts[..., 0] - pos[..., None, 0], pts[..., 1] - pos[..., None, 1])
+        gap = np.where(along <= start + _WINDOW_M, gap, np.inf)
+        j = gap.argmin(axis=-1)
+        near = np.take_along_axis(gap, j[..., None], axis=-1)[..., 0]
+        place = at + j
+        r, i = np.nonzero(near > self.relocate_m)
+        if r.size:  # lost robots find their place on the whole path (not beyond its end)
+            whole = self._points[e[r], :, i]  # (L, M, 2)
+            d = np.hypot(whole[..., 0] - pos[r, i, None, 0], whole[..., 1] - pos[r, i, None, 1])
+            d[np.arange(d.shape[1])[None, :] > self._last[e[r], None]] = np.inf
+            place[r, i] = d.argmin(axis=1)
+        self._place[e] = place
+        along, _ = self._window(e, place)
+        goal = along[..., :1] + self.lookahead_m
+        k = np.minimum(place + (along < goal).sum(axis=-1), self._last[e, None])
+        return self._points[e[:, None], k, np.arange(pos.shape[1])[None, :]]
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """(B, N, 2) commands: the GFS on each robot's observation with its guided target."""
@@ -99,3 +159,27 @@ class GuidedGFS:
                                 "target_distance": np.hypot(vec[..., 0], vec[..., 1]),
                                 "target_angle": relative_angle(obs.heading, vec)})
         return self.gfs(guided)
+
+
+@dataclass(frozen=True, eq=False)
+class GuidedController:
+    """A guided GFS before it knows its maps: the GFS and how it plans and steers.
+
+    Attributes:
+        gfs: The fuzzy controller (one genome, or one per episode of the batch it is bound to).
+        guidance: The plan's margin, the look-ahead and the planner's lattice.
+    """
+
+    gfs: GFSController
+    guidance: Guidance = field(default_factory=Guidance)
+    name: str = "gfs-guided"
+
+    def bind(self, worlds: Sequence[World]) -> GuidedGFS:
+        """The controller for a batch of episodes, one per world, each on its world's plan."""
+        return GuidedGFS(self.gfs, [RobotPaths.of(guide_points(w, self.guidance), SPACING_M)
+                                    for w in worlds], lookahead_m=self.guidance.lookahead_m)
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        """Not callable before `bind` (the episode runner binds it)."""
+        raise TypeError("a guided controller drives only once bound to its worlds "
+                        "(run it through testbed.episodes.runner)")

@@ -150,6 +150,9 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     Returns:
         One result per world, in order.
     """
+    bind = getattr(controller, "bind", None)
+    if bind is not None:  # a controller that needs its maps first (a guided GFS plans them)
+        controller = bind(worlds)
     backend = make_backend(physics, worlds, exact_energy=exact_energy, energy=energy)
     b_n, n_r, dt = backend.n_episodes, backend.n_robots, backend.control_dt
     lim = _Limits(worlds, dt)

@@ -24,7 +24,8 @@ import numpy as np
 
 from testbed._io import atomic_write_json, atomic_write_text, json_safe
 from testbed.control.base import Controller
-from testbed.control.guided import GuidedGFS, RobotPaths
+from testbed.control.gfs import GFSController
+from testbed.control.guided import GuidedController
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.errors import RunError
@@ -110,14 +111,11 @@ class ChunkTask:
     def __call__(self, _: Any = None) -> list[dict[str, Any]]:  # noqa: ANN401
         """Build the chunk's worlds, plan, run every controller; one row per episode."""
         from testbed.control.files import load_controller
-        from testbed.scenario.generate import generate, varied_spec
-        from testbed.scenario.spec import GeneratorSpec
+        from testbed.scenario.generate import generate, map_spec
         from testbed.sim.world import load_world
 
         size = self.settings.map_size_m
-        base = GeneratorSpec(size_m=size, margin_m=max(2.0, 0.08 * size),
-                             min_distance_m=0.5 * size)
-        worlds = [generate(v, varied_spec(v, base)).world if kind == "seed" else load_world(v)
+        worlds = [generate(v, map_spec(v, size)).world if kind == "seed" else load_world(v)
                   for kind, v in self.items]
         labels = [item_label(item) for item in self.items]
         t0 = time.perf_counter()
@@ -126,13 +124,11 @@ class ChunkTask:
         rows = [{**_map_row(w, p, plan_s), "item": label}
                 for w, p, label in zip(worlds, plans, labels, strict=True)]
         by_map = {w.scenario.name: p for w, p in zip(worlds, plans, strict=True)}
-        named = [(name, load_controller(source.removeprefix(GUIDED))[0],
-                  source.startswith(GUIDED)) for name, source in self.settings.controllers]
+        named = [(name, as_guided(load_controller(source.removeprefix(GUIDED))[0],
+                                source.startswith(GUIDED)))
+                 for name, source in self.settings.controllers]
         for batch in _compatible(worlds):
-            for name, ctrl, guided in named:
-                if guided:  # each robot steers along its own path of the map's plan
-                    ctrl = GuidedGFS(ctrl, [_robot_paths(w, by_map[w.scenario.name])
-                                            for w in batch])
+            for name, ctrl in named:  # a guided GFS plans each map itself, with its margin
                 rows += _episodes(name, ctrl, batch, by_map, self.settings.physics)
             planned = [w for w in batch if by_map[w.scenario.name] is not None]
             if planned:  # the planner's own runs: each robot tracks its path of the plan
@@ -142,12 +138,17 @@ class ChunkTask:
         return [json_safe(r) for r in rows]
 
 
-def _robot_paths(world: World, plan: Plan | None) -> RobotPaths:
-    """A plan's robot paths; without a plan, each robot's straight line to its target."""
-    if plan is not None:
-        return RobotPaths.of(plan.robot_paths)
-    team = world.scenario.team
-    return RobotPaths.of(np.stack([world.start_positions(), team.target]))
+def as_guided(ctrl: Controller, guided: bool) -> Controller:
+    """A controller, or for ``guided:FILE`` that file's GFS with the default guidance.
+
+    Raises:
+        RunError: For ``guided:`` on a controller that is not a GFS.
+    """
+    if guided and isinstance(ctrl, GFSController):
+        return GuidedController(ctrl)
+    if guided and not isinstance(ctrl, GuidedController):
+        raise RunError(f"guided: needs a GFS controller file, not {ctrl.name}")
+    return ctrl
 
 
 def _map_row(world: World, plan: Plan | None, plan_s: float) -> dict[str, Any]:

@@ -149,7 +149,8 @@ def _scenario_rows(tables: _Tables, world: World, path: Path, folder: str,
         if videos and label == runs[0][0]:
             _render(path, where / "history.npz", where / "video.mp4")
         tables.metrics[f"{folder}/{label}"] = {**m.to_dict(), "meets_paper": meets}
-        shown = label if label == "apf" else "trained GFS"
+        shown = label if label == "apf" else (
+            "guided GFS" if getattr(ctrl, "name", "") == "gfs-guided" else "trained GFS")
         if not m.success:
             tables.notes.append(f"* {folder}, {shown}: {m.end_note()}")
         tables.rows.append(_row(folder, shown, m, meets, world))

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from testbed._io import prepare_out_dir
+from testbed._io import atomic_write_text, prepare_out_dir
 from testbed.errors import TestbedError
 from testbed.scenario.dump import to_toml
 from testbed.scenario.load import parse_scenario
@@ -121,6 +122,29 @@ def varied_spec(seed: int, base: GeneratorSpec | None = None) -> GeneratorSpec:
                                relief_m=float(rng.uniform(1.1, 1.8)) * scale,
                                min_distance_m=0.5 * base.size_m, max_time_s=3.0 * base.size_m,
                                turns_deg=TURNS_DEG)
+
+
+def map_spec(seed: int, size_m: float = 100.0) -> GeneratorSpec:
+    """The spec of the benchmark's and the training's map ``seed``: `varied_spec` on a map
+    of ``size_m`` (margin 8% of the side, at least 2 m; start and target at least half the
+    side apart)."""
+    return varied_spec(seed, GeneratorSpec(size_m=size_m, margin_m=max(2.0, 0.08 * size_m),
+                                           min_distance_m=0.5 * size_m))
+
+
+def write_training_maps(seeds: Sequence[int], out: Path, size_m: float = 100.0) -> list[Path]:
+    """Generate the maps of ``seeds`` (`map_spec`) and write each as ``out/gen-<seed>.toml``
+    (a file written before with the same content is kept); returns their paths in order."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for seed in seeds:
+        g = generate(int(seed), map_spec(int(seed), size_m))
+        path = out / f"{g.doc['name']}.toml"
+        text = to_toml(g.doc)
+        if not path.exists() or path.read_text(encoding="utf-8") != text:
+            atomic_write_text(path, text)
+        paths.append(path)
+    return paths
 
 
 def write_scenarios(first_seed: int, count: int, out: Path,

@@ -17,22 +17,35 @@ For one episode, the terms are (all in "metres of path", to be minimized):
 * ``energy``: ``energy_per_kj`` per kJ of positive actuator work (0 by default; MuJoCo only).
 
 A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each named sum.
+
+Trained on many maps (``map_cap`` set), one map must not outweigh the others: each
+episode's terms are divided by the length of its map's plan (the guide's total robot path,
+`testbed.planning.guide`), so a path as long as the plan scores 1, and the penalty terms of
+one map together add at most ``map_cap`` plan lengths. A guided objective (``guidance`` set)
+steers each robot along its path of its map's plan (`testbed.control.guided`); the plans are
+computed once, in the parent, and read by every worker from ``guides`` (an .npz file).
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
+from testbed._io import atomic_write_bytes
 from testbed.control.genome import Universes
 from testbed.control.gfs import GFSController
+from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
 from testbed.episodes.metrics import path_lengths
 from testbed.episodes.result import EpisodeResult, StallRule
 from testbed.episodes.runner import run_episodes
-from testbed.errors import finite_number
+from testbed.errors import RunError, SettingError, finite_number
+from testbed.planning.guide import Guidance, guide_points
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import World, build_world
 from testbed.training.ga.config import Evaluation
@@ -59,6 +72,30 @@ class Penalties:
             number = finite_number(value)
             if number is None or number < 0:
                 raise ValueError(f"penalty {name!r} must be a finite number >= 0, got {value!r}")
+
+
+def parse_penalties(items: tuple[str, ...] | list[str]) -> Penalties:
+    """The default penalties with ``NAME=VALUE`` overrides (NAME: a field of `Penalties`).
+
+    Raises:
+        SettingError: For an unknown name, or a value that is not a finite number >= 0.
+    """
+    valid = [f.name for f in fields(Penalties)]
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in valid:
+            raise SettingError(f"--penalty {item!r}: expected NAME=VALUE, NAME one of "
+                               f"{', '.join(valid)}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise SettingError(f"--penalty {item!r}: {text.strip()!r} is not a number") from None
+        if not math.isfinite(value) or value < 0:
+            raise SettingError(f"--penalty {item!r}: the value must be a finite number >= 0")
+        values[name] = value
+    return Penalties(**values)
 
 
 def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str, float]:
@@ -88,7 +125,52 @@ def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str
     return terms
 
 
+def normalized_terms(terms: dict[str, float], plan_length_m: float, cap: float
+                     ) -> dict[str, float]:
+    """One map's terms in plan lengths, its penalty terms scaled down together to at most
+    ``cap`` in all (the path term is never capped)."""
+    out = {k: v / plan_length_m for k, v in terms.items()}
+    penalty = sum(v for k, v in out.items() if k != "path_length")
+    if penalty > cap:
+        out = {k: (v if k == "path_length" else v * cap / penalty) for k, v in out.items()}
+    return out
+
+
 _WORLDS: dict[tuple[str, ...], list[World]] = {}
+_GUIDES: dict[tuple[str, tuple[str, ...]], list[RobotPaths]] = {}
+
+
+def _guide_key(scenario: str) -> str:
+    """A scenario's key in a guides file (its absolute path, hashed)."""
+    return "s" + hashlib.sha256(scenario.encode()).hexdigest()[:24]
+
+
+def write_guides(worlds: Sequence[World], guidance: Guidance, scenarios: Sequence[str],
+                 path: Path) -> None:
+    """Plan every world (`testbed.planning.guide`) and store its robot paths in an .npz,
+    under its scenario's path (as `scenario_paths` gives it)."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{_guide_key(s): guide_points(w, guidance)
+                                for s, w in zip(scenarios, worlds, strict=True)})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _guides(path: str, scenarios: tuple[str, ...]) -> list[RobotPaths]:
+    """The stored guides of the scenarios, read once per process.
+
+    Raises:
+        RunError: For a guides file that is unreadable or lacks a scenario.
+    """
+    key = (path, scenarios)
+    if key not in _GUIDES:
+        try:
+            with np.load(path) as z:
+                _GUIDES[key] = [RobotPaths.of(np.asarray(z[_guide_key(s)], dtype=float),
+                                              SPACING_M) for s in scenarios]
+        except (OSError, ValueError, KeyError, EOFError) as exc:
+            raise RunError(f"{path}: unreadable plans of the training maps ({exc}); delete "
+                           "it and resume to plan them again") from None
+    return _GUIDES[key]
 
 
 def _worlds(paths: tuple[str, ...]) -> list[World]:
@@ -116,6 +198,11 @@ class TrainingObjective:
         penalties: Penalty weights.
         universes: FIS variable ranges.
         stall: Stall rule that ends stuck training episodes early (None to disable).
+        guidance: Steer every robot along its map's plan (a guided GFS), or None (reactive).
+        guides: The .npz of the plans' robot paths, one per scenario (`write_guides`);
+            needed with ``guidance`` or ``map_cap``.
+        map_cap: Per-map terms in plan lengths, each map's penalties capped at this many
+            (None: the plain sums in metres, the paper's fitness).
     """
 
     scenarios: tuple[str, ...]
@@ -123,6 +210,16 @@ class TrainingObjective:
     penalties: Penalties = field(default_factory=Penalties)
     universes: Universes = field(default_factory=Universes)
     stall: StallRule | None = field(default_factory=StallRule)
+    guidance: Guidance | None = None
+    guides: str | None = None
+    map_cap: float | None = None
+
+    def __post_init__(self) -> None:
+        if (self.guidance is not None or self.map_cap is not None) and self.guides is None:
+            raise ValueError("a guided or per-map objective needs its guides (write_guides)")
+
+    def _paths(self) -> list[RobotPaths]:
+        return _guides(self.guides, self.scenarios)  # type: ignore[arg-type]
 
     def worlds(self) -> list[World]:
         """The training worlds, built once per process.
@@ -149,6 +246,10 @@ class TrainingObjective:
         for group in _batch_groups(worlds):
             batch = [worlds[j] for _ in range(n_g) for j in group]
             ctrl = GFSController(np.repeat(g, len(group), axis=0), self.universes)
+            if self.guidance is not None:
+                paths = self._paths()
+                ctrl = GuidedGFS(ctrl, [paths[j] for _ in range(n_g) for j in group],
+                                 lookahead_m=self.guidance.lookahead_m)
             done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
                                 energy=bool(self.penalties.energy_per_kj))
             for i, result in enumerate(done):
@@ -160,11 +261,15 @@ class TrainingObjective:
         """One Evaluation per genome: fitness = sum of the terms over the scenarios."""
         worlds, results = self.episodes(genomes)
         n_s = len(self.scenarios)
+        lengths = ([float(p.along[-1].sum()) or 1.0 for p in self._paths()]
+                   if self.map_cap is not None else None)
         out = []
         for k in range(len(results) // n_s):
             total = dict.fromkeys(TERM_NAMES, 0.0)
             for j in range(n_s):
                 terms = episode_terms(results[k * n_s + j], worlds[k * n_s + j], self.penalties)
+                if lengths is not None:
+                    terms = normalized_terms(terms, lengths[j], self.map_cap)  # type: ignore[arg-type]
                 for name, value in terms.items():
                     total[name] += value
             out.append(Evaluation(fitness=sum(total.values()), terms=total))

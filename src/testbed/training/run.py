@@ -1,33 +1,59 @@
-"""A training run: its settings, its directory (run.json, a lock, resume) and its outputs."""
+"""A training run: its settings, its directory (run.json, a lock, resume) and its outputs.
+
+Two modes. ``guided`` (the default): a planner-guided GFS trained on generated maps
+(``maps``, seeds from `TRAINING_SEED`, written into the run as scenario files; given
+scenarios count too), with a per-map fitness (each map's terms in plan lengths, its penalties
+capped) and a curriculum from open to cluttered: the more open half of the maps first, then
+all of them, each stage a GA run of its own (``stage-1/``, ``stage-2/``) that starts from the
+last population of the one before. ``reactive``: the paper's GFS on the paper's training
+scenarios with the paper's fitness (plain sums), as one GA run.
+"""
 
 from __future__ import annotations
 
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from testbed import _repo
 from testbed._io import atomic_write_json, atomic_write_text, prepare_out_dir
 from testbed.errors import RunError, SettingError
+from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario
 from testbed.sim.physics import BACKENDS
+from testbed.training.curriculum import curriculum
 from testbed.training.executors import make_executor
-from testbed.training.fitness import Penalties, TrainingObjective, scenario_paths
-from testbed.training.ga.config import GAConfig, GAResult, GenerationRecord
+from testbed.training.fitness import (
+    Penalties,
+    TrainingObjective,
+    parse_penalties,
+    scenario_paths,
+    write_guides,
+)
+from testbed.training.ga.config import GAConfig, GAResult
 from testbed.training.ga.loop import run_ga
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
 INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
+MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
-_RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out")
+_RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
+                 "mode", "maps")
+GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
+MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
+# a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
+GUIDED_MAPS = 20
+GUIDED_POPULATION = 32
+GUIDED_GENERATIONS = 20
+GUIDED_STALL = 8
+MAP_CAP = 3.0  # the most penalty one map adds to a per-map fitness [plan lengths]
 
 
 @dataclass(frozen=True)
@@ -35,13 +61,18 @@ class TrainSettings:
     """What `train` is asked to do (None: the default, or, on a resume, the run's own).
 
     Attributes:
-        scenarios: Scenario files (default: the paper's training scenarios).
+        mode: "guided" (default) or "reactive" (see the module docstring).
+        maps: Generated training maps (guided default 20 without ``scenarios``, else 0).
+        map_size_m: Side of the generated maps in [m] (their relief and distances scale).
+        scenarios: Scenario files (reactive default: the paper's training scenarios).
         physics: "mujoco" (default) or "kinematic".
         executor: "serial", "process" or "ray".
         workers: Worker processes of the process and Ray executors (None: one per CPU).
-        population: Individuals per generation (default 64).
-        generations: Most bred generations (default 100).
-        stall: Stop after this many generations without improvement (default 20).
+        population: Individuals per generation (default 32 guided, 64 reactive).
+        generations: Most bred generations, over all stages (default 20 guided, 100
+            reactive).
+        stall: Stop a stage after this many generations without improvement (default 8
+            guided, 20 reactive).
         seed: The GA's seed (default 0).
         chunk_size: Most genomes per lockstep batch (results do not depend on it).
         init: "expert" (default: the expert genome and perturbations of it) or "random".
@@ -52,6 +83,9 @@ class TrainSettings:
         progress: Show a progress bar on stderr.
     """
 
+    mode: str | None = None
+    maps: int | None = None
+    map_size_m: float = 100.0
     scenarios: tuple[Path, ...] | None = None
     physics: str | None = None
     executor: str = "serial"
@@ -70,60 +104,36 @@ class TrainSettings:
 
 @dataclass(frozen=True)
 class _Run:
-    """A run's resolved settings: what the GA and the fitness are given."""
+    """A run's resolved settings: what the GA and the fitness are given.
+
+    Attributes:
+        stages: The curriculum: each stage's scenario indices (open to cluttered) and its
+            bred generations; one stage of every scenario when there is no curriculum.
+    """
 
     scenarios: list[Path]
     physics: str
     init: str
     penalties: Penalties
     config: GAConfig
+    mode: str = "reactive"
+    maps: tuple[int, ...] = ()
+    guidance: Guidance | None = None
+    map_cap: float | None = None
+    stages: tuple[tuple[tuple[int, ...], int], ...] = field(default=())
 
+    def stage_list(self) -> list[tuple[tuple[int, ...], int]]:
+        """The stages, or one of everything."""
+        return list(self.stages) or [(tuple(range(len(self.scenarios))),
+                                      self.config.generations)]
 
-def parse_penalties(items: tuple[str, ...] | list[str]) -> Penalties:
-    """The default penalties with ``NAME=VALUE`` overrides (NAME: a field of `Penalties`).
-
-    Raises:
-        SettingError: For an unknown name, or a value that is not a finite number >= 0.
-    """
-    valid = [f.name for f in fields(Penalties)]
-    values: dict[str, float] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or name not in valid:
-            raise SettingError(f"--penalty {item!r}: expected NAME=VALUE, NAME one of "
-                               f"{', '.join(valid)}")
-        try:
-            value = float(text)
-        except ValueError:
-            raise SettingError(f"--penalty {item!r}: {text.strip()!r} is not a number") from None
-        if not math.isfinite(value) or value < 0:
-            raise SettingError(f"--penalty {item!r}: the value must be a finite number >= 0")
-        values[name] = value
-    return Penalties(**values)
-
-
-class Progress:
-    """A tqdm progress bar over generations: best and mean fitness, evaluations/s, ETA."""
-
-    def __init__(self, total: int, start: int = 0) -> None:
-        from tqdm import tqdm
-
-        # shown after a second, so that an input error raised at once prints only itself
-        self.bar = tqdm(total=total + 1, initial=start, unit="gen", dynamic_ncols=True,
-                        file=sys.stderr, desc="training", delay=1.0)
-
-    def __call__(self, rec: GenerationRecord) -> None:
-        """Update after a generation."""
-        if self.bar.n == 0 and rec.generation > 0:  # a resumed run: count the earlier ones
-            self.bar.n = self.bar.last_print_n = self.bar.initial = rec.generation
-        self.bar.set_postfix_str(f"gen {rec.generation} best {rec.best_fitness:.2f} "
-                                 f"mean {rec.mean_fitness:.1f} {rec.evals_per_s:.1f} eval/s")
-        self.bar.update(1)
-
-    def close(self) -> None:
-        """Finish the bar."""
-        self.bar.close()
+    def record(self) -> dict[str, Any]:
+        """What run.json and controller.json hold of the mode (empty for a reactive run)."""
+        if self.mode == "reactive":
+            return {}
+        return {"mode": self.mode, "maps": list(self.maps), "map_cap": self.map_cap,
+                "guidance": None if self.guidance is None else self.guidance.to_dict(),
+                "stages": [[list(i), g] for i, g in self.stages]}
 
 
 @contextmanager
@@ -172,25 +182,46 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     if (run_dir / RUN_FILE).exists():
         raise RunError(f"{run_dir}: already holds a training run: continue it with "
                        f"--resume {run_dir}, or choose another --out")
+    mode = settings.mode or "guided"
+    if mode not in MODES:
+        raise SettingError(f"--mode {mode!r}: expected one of {', '.join(MODES)}")
+    guided = mode == "guided"
     physics = settings.physics or "mujoco"
-    scenarios = list(settings.scenarios or _repo.default_training())
-    for p in scenarios:
+    n_maps = settings.maps if settings.maps is not None else (
+        GUIDED_MAPS if guided and not settings.scenarios else 0)
+    if n_maps and not guided:
+        raise SettingError("--maps trains a guided GFS (--mode guided); a reactive run trains "
+                           "on --scenarios")
+    given = list(settings.scenarios or ([] if guided else _repo.default_training()))
+    for p in given:
         load_scenario(p)  # validate early, with a clear message
+    if not given and not n_maps:
+        raise SettingError("nothing to train on: --maps 0 and no --scenarios")
     penalties = parse_penalties(settings.penalties)
     if penalties.energy_per_kj > 0 and physics == "kinematic":
         raise SettingError("--penalty energy_per_kj needs --physics mujoco (the kinematic "
                            "model has no actuator work)")
+    defaults = (GUIDED_POPULATION, GUIDED_GENERATIONS, GUIDED_STALL) if guided else (64, 100, 20)
     try:
         config = GAConfig(
-            population=64 if settings.population is None else settings.population,
-            generations=100 if settings.generations is None else settings.generations,
-            stall_generations=20 if settings.stall is None else settings.stall,
+            population=defaults[0] if settings.population is None else settings.population,
+            generations=defaults[1] if settings.generations is None else settings.generations,
+            stall_generations=defaults[2] if settings.stall is None else settings.stall,
             seed=0 if settings.seed is None else settings.seed,
             chunk_size=(GAConfig.chunk_size if settings.chunk_size is None
                         else settings.chunk_size))
     except ValueError as exc:
         raise SettingError(str(exc)) from None
-    return _Run(scenarios, physics, settings.init or "expert", penalties, config)
+    if not guided:
+        return _Run(given, physics, settings.init or "expert", penalties, config)
+    from testbed.scenario.generate import TRAINING_SEED, write_training_maps
+
+    seeds = tuple(range(TRAINING_SEED, TRAINING_SEED + n_maps))
+    if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
+        raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
+    scenarios = given + write_training_maps(seeds, run_dir / MAPS_DIR, settings.map_size_m)
+    return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
+                seeds, Guidance(), MAP_CAP, curriculum(scenarios, config.generations))
 
 
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
@@ -202,6 +233,17 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         scenarios = [Path(p) for p in stored["scenarios"]]
         physics, init = stored["physics"], stored.get("init", "expert")
         penalties = Penalties(**stored.get("penalties", {}))
+        mode = stored.get("mode", "reactive")
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r} is not known")
+        guidance = (Guidance.from_dict(stored["guidance"]) if stored.get("guidance")
+                    is not None else None)
+        map_cap = None if stored.get("map_cap") is None else float(stored["map_cap"])
+        stages = tuple((tuple(int(i) for i in idx), int(g))
+                       for idx, g in stored.get("stages", []))
+        if any(not idx or min(idx) < 0 or max(idx) >= len(stored["scenarios"])
+               for idx, _ in stages):
+            raise ValueError("a curriculum stage names a scenario the run does not have")
         hashes = stored.get("scenario_sha256")
         config = GAConfig(**{**saved["ga"], **{k: v for k, v in (
             ("generations", settings.generations), ("stall_generations", settings.stall),
@@ -225,40 +267,80 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
                            f"is in {settings_path.name}); start a new run")
     if config.__dict__ != saved["ga"]:  # a later resume continues with the new stopping rules
         atomic_write_json(settings_path, {**saved, "ga": config.__dict__})
-    return _Run(scenarios, physics, init, penalties, config)
+    if stages:  # the earlier stages keep their generations, the last one takes the rest
+        done = sum(g for _, g in stages[:-1])
+        stages = (*stages[:-1], (stages[-1][0], max(0, config.generations - done)))
+    return _Run(scenarios, physics, init, penalties, config, mode,
+                tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages)
+
+
+def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingObjective:
+    """The fitness of a stage: its scenarios, guided and per map when the run is."""
+    per_map = run.guidance is not None or run.map_cap is not None
+    return TrainingObjective(scenario_paths([run.scenarios[i] for i in indices]),
+                             physics=run.physics, penalties=run.penalties,
+                             guidance=run.guidance, map_cap=run.map_cap,
+                             guides=str(run_dir / GUIDES_FILE) if per_map else None)
 
 
 def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: bool) -> Path:
     from testbed.control.genome import N_GENES, initial_population
     from testbed.sim.physics.mujoco import STEP_TIMER
+    from testbed.training.progress import Progress
 
-    objective = TrainingObjective(scenario_paths(run.scenarios), physics=run.physics,
-                                  penalties=run.penalties)
-    objective.worlds()  # every scenario builds, before the run is recorded or any episode
+    stages = run.stage_list()
+    whole = _objective(run, run_dir, tuple(range(len(run.scenarios))))
+    worlds = whole.worlds()  # every scenario builds, before the run is recorded or any episode
+    if whole.guides is not None and not (run_dir / GUIDES_FILE).exists():
+        write_guides(worlds, run.guidance or Guidance(), whole.scenarios, run_dir / GUIDES_FILE)
     if not resume:
         atomic_write_json(run_dir / RUN_FILE, {"settings": {
             "scenarios": [str(p.resolve()) for p in run.scenarios], "physics": run.physics,
             "init": run.init, "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
-            "penalties": asdict(run.penalties)}, "ga": run.config.__dict__})
+            "penalties": asdict(run.penalties), **run.record()}, "ga": run.config.__dict__})
     t0 = time.perf_counter()
     step_s0 = STEP_TIMER["seconds"]
-    progress = Progress(run.config.generations) if settings.progress else None
+    # on resume the checkpoint's population wins; without a checkpoint yet, the run
+    # starts again from the first generation it was set up with
+    init = initial_population(run.config.population, run.config.seed,
+                              seeded=run.init == "expert")
     with make_executor(settings.executor, settings.workers) as executor:
-        try:
-            # on resume the checkpoint's population wins; without a checkpoint yet, the run
-            # starts again from the first generation it was set up with
-            init = initial_population(run.config.population, run.config.seed,
-                                      seeded=run.init == "expert")
-            result = run_ga(run.config, N_GENES, objective, executor=executor, run_dir=run_dir,
-                            resume=resume, initial_population=init, on_generation=progress)
-        finally:
-            if progress is not None:
-                progress.close()
+        for k, (indices, generations) in enumerate(stages):
+            where = run_dir if len(stages) == 1 else run_dir / f"stage-{k + 1}"
+            objective = _objective(run, run_dir, indices)
+            desc = "training" if len(stages) == 1 else f"stage {k + 1}/{len(stages)}"
+            progress = (Progress(generations, desc=desc) if settings.progress else None)
+            try:
+                # a later stage resumes too: a finished one returns at once, a fresh one starts
+                result = run_ga(replace(run.config, generations=generations), N_GENES,
+                                objective, executor=executor, run_dir=where,
+                                resume=resume or k > 0, initial_population=init,
+                                on_generation=progress)
+            finally:
+                if progress is not None:
+                    progress.close()
+            init = result.population
+            if len(stages) > 1:
+                _stage_outputs(run, result, objective, where)
     wall = time.perf_counter() - t0
     # mj_step time is only seen where the episodes run in this process
     in_process = settings.executor == "serial" and run.physics == "mujoco"
     physics_s = STEP_TIMER["seconds"] - step_s0 if in_process else None
     return _write_outputs(run, result, objective, run_dir, wall, physics_s)
+
+
+def _stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, where: Path
+                   ) -> None:
+    """A curriculum stage's best controller and curve, in its own directory."""
+    from testbed.control.files import controller_dict
+    from testbed.results.figures import training_curve
+
+    atomic_write_json(where / "controller.json", controller_dict(
+        result.best_genome, objective.universes, {"fitness": result.best_evaluation.fitness,
+                                                  "fitness_terms": dict(
+                                                      result.best_evaluation.terms)},
+        run.guidance))
+    training_curve(result, where / "training_curve.png")
 
 
 def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, run_dir: Path,
@@ -277,6 +359,7 @@ def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, ru
             "physics": run.physics,
             "seed": run.config.seed,
             "init": run.init,
+            **run.record(),
             "ga": run.config.__dict__,
             "penalties": asdict(run.penalties),
             "generations_run": result.generations_run,
@@ -289,7 +372,8 @@ def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, ru
         "versions": _repo.package_versions(),
     }
     out = run_dir / "controller.json"
-    atomic_write_json(out, controller_dict(result.best_genome, objective.universes, extra))
+    atomic_write_json(out, controller_dict(result.best_genome, objective.universes, extra,
+                                           run.guidance))
     for fis, name in zip(fis_pair(result.best_genome, objective.universes),
                          ("fis1_target", "fis2_obstacle"), strict=True):
         atomic_write_text(run_dir / f"{name}.fis", to_matlab_fis(fis, name))
@@ -297,4 +381,4 @@ def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, ru
     return out
 
 
-__all__ = ["DEFAULT_OUT", "INITS", "RUN_FILE", "TrainSettings", "parse_penalties", "train"]
+__all__ = ["DEFAULT_OUT", "INITS", "MODES", "RUN_FILE", "TrainSettings", "parse_penalties", "train"]

@@ -196,6 +196,8 @@ class GAResult:
         history: One record per generation, generation 0 first.
         stopped_because: ``"generations"`` (limit reached; takes precedence) or ``"stall"``.
         generations_run: Index of the last generation (number of bred generations).
+        population: The last generation's genomes, shape ``(population, G)`` (a curriculum's
+            next stage starts from them).
     """
 
     best_genome: np.ndarray
@@ -203,6 +205,7 @@ class GAResult:
     history: tuple[GenerationRecord, ...]
     stopped_because: str
     generations_run: int
+    population: np.ndarray | None = None
 
 
 def _json_float(value: float) -> float | None:

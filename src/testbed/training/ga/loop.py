@@ -200,6 +200,7 @@ def run_ga(
         history=tuple(state.history),
         stopped_because=stopped_because,
         generations_run=state.generation,
+        population=state.genomes.copy(),
     )
 
 

@@ -1,0 +1,118 @@
+"""The guided GFS's plan: the team's path with a safety margin, as every robot computes it.
+
+A guided controller file names its `Guidance`; every robot of the team runs the same
+deterministic planner (`testbed.planning.lattice`) on the same map and task, so each holds the
+same plan without a message. The plan keeps every robot ``margin_m`` beyond the collision
+threshold where it can; where no plan keeps that margin (a start or goal in a narrow place),
+the margin is halved, then dropped; where there is no plan at all, each robot's path is the
+straight line to its target (it is then a reactive GFS). Plans are computed once per world.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from testbed.errors import finite_number
+from testbed.planning.lattice import LatticePlanner, Plan
+
+if TYPE_CHECKING:
+    from testbed.sim.world import World
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """How a guided GFS plans and steers.
+
+    Attributes:
+        margin_m: Wanted clearance beyond the collision threshold along the plan, in [m].
+        lookahead_m: How far ahead along its path a robot's FIS1 target is, in [m].
+        spacing_m: The planner's lattice spacing, in [m].
+        headings: The planner's yaws over a whole turn.
+    """
+
+    margin_m: float = 0.5
+    lookahead_m: float = 4.0
+    spacing_m: float = 1.0
+    headings: int = 32
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = finite_number(getattr(self, f.name))
+            if value is None or value < 0 or (f.name != "margin_m" and value <= 0):
+                raise ValueError(f"guidance {f.name!r} must be a finite number "
+                                 f"{'>= 0' if f.name == 'margin_m' else '> 0'}, got "
+                                 f"{getattr(self, f.name)!r}")
+        if not float(self.headings).is_integer() or self.headings < 4:
+            raise ValueError(f"guidance 'headings' must be an integer >= 4, got "
+                             f"{self.headings!r}")
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Guidance:  # noqa: ANN401
+        """From a controller file's ``guidance`` object (missing keys take the defaults).
+
+        Raises:
+            ValueError: For an unknown key or a bad value (naming it).
+        """
+        if not isinstance(data, dict):
+            raise ValueError("'guidance' must be an object")
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"unknown guidance setting {unknown[0]!r} (valid: "
+                             f"{', '.join(f.name for f in fields(cls))})")
+        values = dict(data)
+        if "headings" in values and isinstance(values["headings"], float) \
+                and values["headings"].is_integer():
+            values["headings"] = int(values["headings"])
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """As a controller file holds it."""
+        return asdict(self)
+
+
+_PLANS: dict[tuple[int, Guidance], tuple[weakref.ref, Plan | None]] = {}
+
+
+def guide_plan(world: World, guidance: Guidance) -> Plan | None:
+    """The plan a guided team follows on a world (see the module docstring), or None.
+
+    Computed once per world and guidance in a process.
+    """
+    key = (id(world), guidance)
+    hit = _PLANS.get(key)
+    if hit is not None and hit[0]() is world:
+        return hit[1]
+    threshold = world.scenario.limits.collision_threshold_m
+    plan = None
+    planner = None
+    for margin in dict.fromkeys((guidance.margin_m, guidance.margin_m / 2, 0.0)):
+        planner = LatticePlanner(world.tmap, world.layout.offsets, threshold + margin,
+                                 guidance.spacing_m, guidance.headings)
+        plan = planner.plan(world.layout.start, world.layout.goal)
+        if plan is not None:
+            break
+    for k in [k for k, (ref, _) in _PLANS.items() if ref() is None]:
+        del _PLANS[k]  # forget worlds that are gone
+    _PLANS[key] = (weakref.ref(world), plan)
+    return plan
+
+
+def guide_points(world: World, guidance: Guidance) -> np.ndarray:
+    """(M, N, 2) the robot paths a guided team follows on a world: its plan's, or without a
+    plan each robot's straight line from its start to its target."""
+    plan = guide_plan(world, guidance)
+    if plan is not None:
+        return plan.robot_paths
+    return np.stack([world.start_positions(), world.scenario.team.target])
+
+
+def guide_length(world: World, guidance: Guidance) -> float:
+    """The total robot path of the guide (the plan's length, or the straight lines')."""
+    pts = guide_points(world, guidance)
+    steps = np.diff(pts, axis=0)
+    return float(np.hypot(steps[..., 0], steps[..., 1]).sum()) or math.inf

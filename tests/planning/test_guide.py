@@ -1,0 +1,68 @@
+"""The guided team's plan: its margin where it can, less where it must, straight lines last."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from testbed.planning.guide import Guidance, guide_length, guide_plan, guide_points
+from testbed.planning.lattice import LatticePlanner
+from testbed.scenario.load import load_scenario
+from testbed.sim.world import build_world
+
+
+def _world(write_scenario, flat_doc, tmp_path, wall_to_y: int | None, name: str):  # noqa: ANN001, ANN202
+    """A 30 m flat map with a wall at x = 14.5..15.5 m from y = 0 up to row ``wall_to_y``
+    (none: open), the team from x = 5 to x = 25."""
+    elev = np.zeros((61, 61))
+    if wall_to_y is not None:
+        elev[:wall_to_y, 29:32] = 3.0
+    np.save(tmp_path / f"{name}.npy", elev)
+    flat_doc["terrain"] = {"source": "file", "path": f"{name}.npy", "resolution_m": 0.5}
+    flat_doc["team"] = {"initial": [[4, 9], [6, 9], [6, 7], [4, 7]],
+                        "target": [[24, 9], [26, 9], [26, 7], [24, 7]]}
+    return build_world(load_scenario(write_scenario(flat_doc, f"{name}.toml")))
+
+
+def _plans(world, clearance: float):  # noqa: ANN001, ANN202
+    return LatticePlanner(world.tmap, world.layout.offsets, clearance).plan(
+        world.layout.start, world.layout.goal)
+
+
+def test_the_plan_keeps_the_margin_where_it_can(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    world = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
+    plan = guide_plan(world, Guidance(margin_m=0.5))
+    assert plan is not None and plan.clearance_m == 1.5
+    assert plan.min_clearance_m > 1.4  # checked at quarters: at most a little under
+    assert guide_plan(world, Guidance(margin_m=0.5)) is plan  # planned once per world
+
+
+def test_where_the_margin_cannot_be_kept_it_is_halved_then_dropped(
+        write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    # open map: a robot starts 4 m from the map's edge, so 1 + 4 m fails, 1 + 2 m holds
+    open_world = _world(write_scenario, flat_doc, tmp_path, None, "open")
+    assert _plans(open_world, 5.0) is None
+    plan = guide_plan(open_world, Guidance(margin_m=4.0))
+    assert plan is not None and plan.clearance_m == 3.0
+    # through the gap no plan keeps 1 + 8 m or 1 + 4 m: the margin is dropped
+    gap = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
+    assert _plans(gap, 9.0) is None and _plans(gap, 5.0) is None
+    plan = guide_plan(gap, Guidance(margin_m=8.0))
+    assert plan is not None and plan.clearance_m == gap.scenario.limits.collision_threshold_m
+
+
+def test_without_any_plan_each_robot_drives_its_straight_line(
+        write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    world = _world(write_scenario, flat_doc, tmp_path, 61, "closed")  # a wall across the map
+    assert guide_plan(world, Guidance()) is None
+    pts = guide_points(world, Guidance())
+    np.testing.assert_array_equal(pts, np.stack([world.start_positions(),
+                                                 world.scenario.team.target]))
+    assert guide_length(world, Guidance()) == pytest.approx(4 * 20.0)
+
+
+@pytest.mark.parametrize("bad", [{"margin_m": -1}, {"lookahead_m": 0}, {"headings": 2.5},
+                                 {"spacing_m": float("nan")}, {"speed": 1}])
+def test_bad_guidance_is_named(bad: dict) -> None:
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        Guidance.from_dict(bad)

@@ -1,0 +1,107 @@
+"""Guided training on many maps: per-map fitness, the curriculum, its files and its resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from testbed import train as train_cli
+from testbed.control.files import load_controller
+from testbed.control.guided import GuidedController
+from testbed.planning.guide import Guidance
+from testbed.training.fitness import TrainingObjective, normalized_terms
+
+
+def test_per_map_terms_are_in_plan_lengths_and_a_map_penalty_is_capped() -> None:
+    terms = {"path_length": 300.0, "collision": 1000.0, "clearance": 50.0, "tilt": 0.0}
+    out = normalized_terms(terms, 200.0, cap=3.0)
+    assert out["path_length"] == 1.5  # the path is never capped
+    # 5.0 + 0.25 plan lengths of penalty, scaled together to 3.0, in proportion
+    assert out["collision"] + out["clearance"] == pytest.approx(3.0)
+    assert out["collision"] / out["clearance"] == pytest.approx(20.0)
+    assert out["tilt"] == 0.0
+    small = normalized_terms({"path_length": 100.0, "clearance": 20.0}, 100.0, cap=3.0)
+    assert small == {"path_length": 1.0, "clearance": 0.2}  # under the cap: untouched
+
+
+def test_a_per_map_objective_needs_its_plans() -> None:
+    with pytest.raises(ValueError, match="guides"):
+        TrainingObjective(("a.toml",), guidance=Guidance())
+    with pytest.raises(ValueError, match="guides"):
+        TrainingObjective(("a.toml",), map_cap=3.0)
+
+
+def _guided(out: Path, generations: int, *extra: str) -> int:
+    return train_cli.main(["--maps", "4", "--map-size", "30", "--physics", "kinematic",
+                           "--population", "4", "--generations", str(generations),
+                           "--seed", "3", "--out", str(out), *extra])
+
+
+@pytest.fixture(scope="module")
+def guided_run(tmp_path_factory) -> Path:  # noqa: ANN001
+    out = tmp_path_factory.mktemp("guided") / "run"
+    assert _guided(out, 3) == 0
+    return out
+
+
+def test_guided_training_writes_a_guided_controller(guided_run: Path) -> None:
+    doc = json.loads((guided_run / "controller.json").read_text())
+    tr = doc["training"]
+    assert tr["mode"] == "guided" and tr["maps"] == [20000, 20001, 20002, 20003]
+    assert doc["guidance"] == Guidance().to_dict()
+    ctrl, _ = load_controller(str(guided_run / "controller.json"))
+    assert isinstance(ctrl, GuidedController)
+    np.testing.assert_array_equal(ctrl.gfs.genomes[0], doc["genome"])
+    # per map: a path as long as its plan scores 1, so the path term is near the map count
+    assert 3.0 < doc["fitness_terms"]["path_length"] < 4.0 * 3.0
+    assert doc["fitness"] == pytest.approx(sum(doc["fitness_terms"].values()))
+
+
+def test_the_curriculum_goes_from_open_to_cluttered(guided_run: Path) -> None:
+    from testbed.sim.world import load_world
+
+    run = json.loads((guided_run / "run.json").read_text())["settings"]
+    (first, g1), (second, g2) = run["stages"]
+    assert (g1, g2) == (1, 2) and second == [0, 1, 2, 3]
+    share = [float(load_world(p).tmap.obstacles.mean()) for p in run["scenarios"]]
+    assert len(first) == 2
+    assert max(share[i] for i in first) <= min(share[i] for i in range(4) if i not in first)
+    for k, gens in ((1, g1), (2, g2)):  # each stage is a GA run of its own, with its log
+        log = (guided_run / f"stage-{k}" / "log.jsonl").read_text().splitlines()
+        assert len(log) == gens + 1
+    assert (guided_run / "stage-1" / "controller.json").exists()
+
+
+def test_the_fitness_is_what_the_objective_gives_the_best_genome(guided_run: Path) -> None:
+    from testbed.training.run import GUIDES_FILE
+
+    run = json.loads((guided_run / "run.json").read_text())["settings"]
+    doc = json.loads((guided_run / "controller.json").read_text())
+    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic",
+                            guidance=Guidance(), guides=str(guided_run / GUIDES_FILE),
+                            map_cap=run["map_cap"])
+    again = obj(np.array([doc["genome"]]))[0]
+    assert again.fitness == doc["fitness"]
+
+
+def test_a_resumed_guided_run_ends_where_an_uninterrupted_one_does(guided_run: Path,
+                                                                   tmp_path: Path) -> None:
+    part = tmp_path / "part"
+    assert _guided(part, 2) == 0  # stage 1: 1 generation, stage 2: 1
+    assert train_cli.main(["--resume", str(part), "--generations", "3"]) == 0
+    whole = json.loads((guided_run / "controller.json").read_text())
+    resumed = json.loads((part / "controller.json").read_text())
+    assert resumed["genome"] == whole["genome"] and resumed["fitness"] == whole["fitness"]
+
+
+def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert train_cli.main(["--mode", "reactive", "--maps", "3", "--out",
+                           str(tmp_path / "r")]) == 2
+    assert "--maps trains a guided GFS" in capsys.readouterr().err
+    assert train_cli.main(["--maps", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "nothing to train on" in capsys.readouterr().err
+    assert train_cli.main(["--map-size", "5", "--out", str(tmp_path / "t")]) == 2
+    assert "--map-size" in capsys.readouterr().err
