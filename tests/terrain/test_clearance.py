@@ -137,3 +137,13 @@ def test_a_batch_of_no_maps_answers_an_empty_query() -> None:
     """An empty batch (every episode of a batch done) is a valid field with nothing in it."""
     pos, dist, cells = ClearanceField([]).sense(np.zeros((0, 4, 2)))
     assert pos.shape == (0, 4, 2) and dist.shape == cells.shape == (0, 4)
+
+
+def test_a_point_east_of_the_map_is_not_on_the_next_rows_first_cell() -> None:
+    """Off the map to the east by a cell, a point's row-major index would wrap onto the next
+    row's first cell; it is on no cell, so its cell distance is the far obstacle's."""
+    trav = np.ones((10, 10), dtype=bool)
+    trav[:, 0] = False  # obstacles along the west edge only
+    pt = np.array([[[10 * 0.5, 2.0]]])  # x = 5.0 m: column 10 of a map of columns 0..9
+    _, _, cells = ClearanceField([_tmap(trav)]).sense(pt)
+    assert cells[0, 0] == pytest.approx(5.0 - 0.25)
