@@ -101,7 +101,7 @@ def test_kill_and_resume_same_best(small: Path, tmp_path: Path, monkeypatch) -> 
     class Killed(Exception):
         pass
 
-    import testbed.training.run as tr
+    import testbed.training.progress as tr
 
     original = tr.Progress.__call__
 
