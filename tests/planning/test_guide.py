@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbed.planning.guide import Guidance, guide_length, guide_plan, guide_points
+from testbed.planning.guide import Guidance, guide_plan, guide_points
 from testbed.planning.lattice import LatticePlanner
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
@@ -58,7 +58,7 @@ def test_without_any_plan_each_robot_drives_its_straight_line(
     pts = guide_points(world, Guidance())
     np.testing.assert_array_equal(pts, np.stack([world.start_positions(),
                                                  world.scenario.team.target]))
-    assert guide_length(world, Guidance()) == pytest.approx(4 * 20.0)
+    assert np.hypot(*np.diff(pts, axis=0).T).sum() == pytest.approx(4 * 20.0)
 
 
 @pytest.mark.parametrize("bad", [{"margin_m": -1}, {"lookahead_m": 0}, {"headings": 2.5},

@@ -10,7 +10,6 @@ straight line to its target (it is then a reactive GFS). Plans are computed once
 
 from __future__ import annotations
 
-import math
 import weakref
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
@@ -89,7 +88,6 @@ def guide_plan(world: World, guidance: Guidance) -> Plan | None:
         return hit[1]
     threshold = world.scenario.limits.collision_threshold_m
     plan = None
-    planner = None
     for margin in dict.fromkeys((guidance.margin_m, guidance.margin_m / 2, 0.0)):
         planner = LatticePlanner(world.tmap, world.layout.offsets, threshold + margin,
                                  guidance.spacing_m, guidance.headings)
@@ -110,9 +108,3 @@ def guide_points(world: World, guidance: Guidance) -> np.ndarray:
         return plan.robot_paths
     return np.stack([world.start_positions(), world.scenario.team.target])
 
-
-def guide_length(world: World, guidance: Guidance) -> float:
-    """The total robot path of the guide (the plan's length, or the straight lines')."""
-    pts = guide_points(world, guidance)
-    steps = np.diff(pts, axis=0)
-    return float(np.hypot(steps[..., 0], steps[..., 1]).sum()) or math.inf

@@ -220,8 +220,11 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
         raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
     scenarios = given + write_training_maps(seeds, run_dir / MAPS_DIR, settings.map_size_m)
+    # built once: the training's objective finds these worlds in its per-process cache
+    worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
+    share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, Guidance(), MAP_CAP, curriculum(scenarios, config.generations))
+                seeds, Guidance(), MAP_CAP, curriculum(share, config.generations))
 
 
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
