@@ -19,11 +19,13 @@ For one episode, the terms are (all in "metres of path", to be minimized):
 A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each named sum.
 
 Trained on many maps (``map_cap`` set), one map must not outweigh the others: each
-episode's terms are divided by the length of its map's plan (the guide's total robot path,
-`testbed.planning.guide`), so a path as long as the plan scores 1, and the penalty terms of
-one map together add at most ``map_cap`` plan lengths. A guided objective (``guidance`` set)
-steers each robot along its path of its map's plan (`testbed.control.guided`); the plans are
-computed once, in the parent, and read by every worker from ``guides`` (an .npz file).
+episode's terms are divided by the length of its map's plan as the guided robots hold it
+(the guide's total robot path, `testbed.planning.guide`, thinned to a sample every 0.25 m,
+so a little shorter than the plan's own length), so a path as long as the plan scores 1,
+and the penalty terms of one map together add at most ``map_cap`` plan lengths. A guided
+objective (``guidance`` set) steers each robot along its path of its map's plan
+(`testbed.control.guided`); the plans are computed once, in the parent, and read by every
+worker from ``guides`` (an .npz file).
 """
 
 from __future__ import annotations
