@@ -49,8 +49,9 @@ def test_bad_render_inputs(write_scenario, flat_doc, tmp_path) -> None:
     ("design_map.py", ["--seeds", "5", "2"], "empty range"),
     ("design_map.py", ["--clearance", "-1"], "--clearance"),
     ("clearance_profile.py", ["--clearance", "-1"], "--clearance"),
+    ("design_test_map.py", ["--steps", "0"], "--steps"),
 ], ids=["missing-scenario", "seed-text", "hurst", "relief", "share", "seed-range",
-        "design-clearance", "clearance"])
+        "design-clearance", "clearance", "test-map-steps"])
 def test_scripts_refuse_bad_input_inone_line(tmp_path, script: str, args: list[str],
                                               fragment: str) -> None:
     repo = REPO

@@ -110,6 +110,21 @@ def test_mirror_symmetry_and_directions() -> None:
     assert cmd[0] < 0
 
 
+def test_a_robot_that_does_not_heed_its_obstacle_drives_by_fis1_alone() -> None:
+    """``heed`` False drops exactly FIS2's term, per robot; True changes nothing."""
+    ctrl = GFSController(expert_genome())
+    obs = _obs([3.0, 3.0], [0.4, -0.9], [1.2, 1.5], [0.2, -0.3], heading=[0.5, -1.0])
+    both = ctrl(obs)
+    np.testing.assert_array_equal(ctrl(obs, heed=np.array([[True, True]])), both)
+    y1, y2 = ctrl.fis_outputs(obs)
+    assert np.all(y2[:, 0] > 0.1)  # both robots' FIS2 terms are there to drop
+    cmd = ctrl(obs, heed=np.array([[False, True]]))
+    direction = 0.5 + 1.0 * y1[0, 1]  # heading + sign(alpha_t) beta_t
+    np.testing.assert_allclose(cmd[0, 0], y1[0, 0] * np.array([np.cos(direction),
+                                                               np.sin(direction)]))
+    np.testing.assert_array_equal(cmd[0, 1], both[0, 1])
+
+
 def test_decentralized() -> None:
     """Changing robot 3's inputs never changes robot 1's command."""
     ctrl = GFSController(expert_genome())

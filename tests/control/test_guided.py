@@ -66,6 +66,33 @@ def test_each_robot_uses_only_its_own_path_and_position() -> None:
     assert not np.array_equal(a[0, 1], b[0, 1])
 
 
+def test_on_the_way_in_a_robot_heeds_only_an_obstacle_nearer_than_its_target() -> None:
+    """Robots 1-3 are on their way in (their targets are their paths' ends, 1, 1 and 3 m
+    away), robot 4 is not (its target is 4 m ahead of it on its path). Robots 1 and 3 sense
+    an obstacle 2 m away, robot 2 one 0.5 m away, robot 4 one 6 m away. Robots 2, 3 and 4
+    heed theirs (robot 4 though it is farther than its target), robot 1 drives as if there
+    were none."""
+    seen = []
+
+    class Spy:
+        def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
+            seen.append(heed)
+            return gfs(obs, heed=heed)
+
+    gfs = _reactive()
+    paths = _line_paths(4)
+    pos = np.array([[19.0, 0.0], [19.0, 10.0], [17.0, 20.0], [2.0, 30.0]])
+    obs = _obs(pos)
+    sensed = Observation(**{**obs.__dict__,
+                            "obstacle_distance": np.array([[2.0, 0.5, 2.0, 6.0]]),
+                            "obstacle_angle": np.full((1, 4), 0.3)})
+    cmd = GuidedGFS(Spy(), [paths], lookahead_m=4.0)(sensed)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(seen[0], [[False, True, True, True]])
+    clear = GuidedGFS(gfs, [paths], lookahead_m=4.0)(obs)
+    np.testing.assert_array_equal(cmd[0, 0], clear[0, 0])
+    assert not np.allclose(cmd[0, 1], clear[0, 1]) and not np.allclose(cmd[0, 2], clear[0, 2])
+
+
 def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     """A wall between start and target with a gap off the straight line: guided along a plan
     that keeps the clearance the GFS was trained for (threshold + 0.5 m), the shipped GFS

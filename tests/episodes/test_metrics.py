@@ -87,15 +87,15 @@ def test_short_episodes_use_all_of_it_and_other_ends_have_no_kind() -> None:
     assert end_motion(one, TARGETS).window_s == 0.0
 
 
-def test_the_apf_is_trapped_on_test_2() -> None:
-    """A real trap: the APF baseline wedges on test-2 and spins where it is, so its timeout
+def test_the_apf_is_trapped_on_train_2() -> None:
+    """A real trap: the APF baseline wedges on train-2 and moves where it is, so its timeout
     is a trap, not a slow drive (its centre moves more than it gains)."""
     from testbed.control.apf import APFController
     from testbed.episodes.runner import run_episode
     from testbed.scenario.load import load_scenario
     from testbed.sim.world import build_world
 
-    world = build_world(load_scenario(SCENARIO_DIR / "test-2.toml"))
+    world = build_world(load_scenario(SCENARIO_DIR / "train-2.toml"))
     m = episode_metrics(run_episode(world, APFController(), "mujoco"), world)
     assert m.reason == "timeout" and m.timeout_kind == "trapped"
     assert m.end_motion.centre_travel_m > m.end_motion.progress_m

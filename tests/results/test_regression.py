@@ -132,12 +132,10 @@ def test_final_states(name: str, records, goldens) -> None:
     assert with_version_note(problems, goldens) == []
 
 
-# The shipped controller (the default training, seed 0) is deflected by an obstacle's tip on
-# test-2 towards a 4.3 m gap between a one-cell obstacle and a large one, about 21 m from the
-# start (a 2 m team keeping 1 m from obstacles needs 4 m), and a robot comes within the 1 m
-# threshold there at 20.7 s, near (63, 70). Strict: all 48 start poses moved by 1e-9 m, and
-# the run without AVX-512, collide there too (the goldens' spread runs).
-_KNOWN_FAILURES = {"test-2": "known: collides at the 4.3 m gap on test-2 (20.7 s)"}
+# Scenarios the shipped reactive controller is known to fail (strict xfail: a fix shows up).
+# None since the test map of issue 16: on the map before it, the controller collided at a
+# 4.3 m gap on test-2 (20.7 s), in all 48 perturbed runs.
+_KNOWN_FAILURES: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("name", [

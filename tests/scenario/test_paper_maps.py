@@ -66,12 +66,27 @@ def test_train_2_is_cluttered() -> None:
     assert len(near) >= 3  # several obstacles across the way
 
 
-def test_test_scenarios_share_one_fbm_map() -> None:
+def test_test_scenarios_share_one_map() -> None:
     maps = [_world(n).elevation.elevation for n in ("test-1", "test-2", "test-3")]
     assert maps[0].shape == (201, 201)
     assert np.array_equal(maps[0], maps[1]) and np.array_equal(maps[0], maps[2])
     frac = float(_world("test-1").tmap.obstacles.mean())
     assert 0.05 < frac < 0.4
+
+
+@pytest.mark.parametrize("name", ["test-1", "test-2", "test-3"])
+def test_the_rigid_detour_is_in_the_band_of_the_paper_detour(name: str) -> None:
+    """Issue 16's criterion for the test map: the rigid team's shortest collision-free motion
+    (the lattice plan, every robot more than the 1 m threshold from obstacles and the edge)
+    detours 0.4 to 0.9 times what the paper's controller did."""
+    from testbed.results.benchmark import plan_for
+
+    world = _world(name)
+    plan = plan_for(world)
+    assert plan is not None
+    straight = np.linalg.norm(world.scenario.team.target - world.start_positions(), axis=1)
+    share = (plan.length_m / straight.sum() - 1.0) / (paper_ratio(name) - 1.0)
+    assert 0.4 <= share <= 0.9
 
 
 def _disc_free(radius_m: float, cell_m: float = 0.25) -> np.ndarray:

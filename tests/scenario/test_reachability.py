@@ -66,9 +66,10 @@ def test_symmetry_order(points: np.ndarray, order: int) -> None:
     assert _symmetry_order(points) == order
 
 
-def test_test_2_matches_the_paper_only_close_to_its_obstacles() -> None:
-    """On test-2 a rigid team can stay within the paper's ratio with 1 m clearance, but not
-    with 1.3 m: the short way is a gap that the 2 m object clears by about 0.2 m a side."""
+def test_test_2_detours_more_the_more_clearance_it_keeps() -> None:
+    """On test-2 (a disc across the straight line, no narrow gap) the rigid team's estimate
+    grows with the clearance kept and stays under the paper's ratio up to 2 m."""
     world = build_world(load_scenario(SCENARIO_DIR / "test-2.toml"))
-    low, high = world_clearance_ratios(world, [1.0, 1.3])
-    assert low <= paper_ratio("test-2") < high
+    ratios = world_clearance_ratios(world, [1.0, 1.3, 1.6, 2.0])
+    assert 1.0 < ratios[0] and np.all(np.diff(ratios) > 0)
+    assert ratios[-1] < paper_ratio("test-2")

@@ -101,13 +101,18 @@ class GFSController:
                                          (x1, x2), default=0.0)
         return y1, y2
 
-    def __call__(self, obs: Observation) -> np.ndarray:
-        """(B, N, 2) world-frame velocity commands, each robot from its own row of obs."""
+    def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, 2) world-frame velocity commands, each robot from its own row of obs.
+
+        ``heed``, (B, N) bool, drops FIS2's term of the robots where it is False.
+        """
         b, n = obs.target_distance.shape
         y1, y2 = self.fis_outputs(obs)
         rho = obs.heading.ravel()
         v_t, beta_t = np.maximum(y1[:, 0], 0.0), y1[:, 1]
         v_o, beta_o = np.maximum(y2[:, 0], 0.0), y2[:, 1]
+        if heed is not None:
+            v_o = np.where(np.asarray(heed).ravel(), v_o, 0.0)
         dir_t = rho + _sign(obs.target_angle.ravel()) * beta_t
         dir_o = rho - _sign(obs.obstacle_angle.ravel()) * beta_o
         out = np.empty((b, n, 2))

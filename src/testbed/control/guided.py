@@ -6,8 +6,11 @@ plan. While driving it knows only its own position and heading. It tracks how fa
 path it is (the nearest path point within a window ahead of where it was, so that a path
 passing near itself does not make it jump), and its FIS1 target is the point ``lookahead_m``
 further along; once that reaches the path's end, its target is its real target. FIS2 still
-avoids the nearest obstacle. A robot that finds itself more than ``relocate_m`` from its path
-finds its place on the whole path again, from where it is, without asking the others.
+avoids the nearest obstacle, except on the way in: a robot whose target is its real one heeds
+an obstacle only if it is nearer than that target. (Without this rule, teams stopped 0.2-0.5 m
+short of targets that lie near obstacles, held where four robots' FIS1 and FIS2 terms
+cancelled: 6 of 100 benchmark maps.) A robot that finds itself more than ``relocate_m`` from
+its path finds its place on the whole path again, from where it is, without asking the others.
 
 `GuidedController` is what a guided controller file loads to: the GFS and its `Guidance`;
 an episode runner binds it to its worlds (`GuidedController.bind`), which plans each world once
@@ -121,7 +124,12 @@ class GuidedGFS:
                 np.take(self._points.reshape(-1, 2), lin, axis=0))
 
     def targets(self, obs: Observation) -> np.ndarray:
-        """(B, N, 2) every robot's FIS1 target, from its own position and path.
+        """(B, N, 2) every robot's FIS1 target, from its own position and path (`_look`)."""
+        return self._look(obs)[0]
+
+    def _look(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N, 2) every robot's FIS1 target, from its own position and path, and (B, N)
+        whether that is its path's end.
 
         A robot's place is the nearest sample of its path no farther along than
         ``_WINDOW_M`` from where it was (the first such, in a tie), or on the whole path when
@@ -148,17 +156,18 @@ class GuidedGFS:
         self._place[e] = place
         along, _ = self._window(e, place)
         goal = along[..., :1] + self.lookahead_m
-        k = np.minimum(place + (along < goal).sum(axis=-1), self._last[e, None])
-        return self._points[e[:, None], k, np.arange(pos.shape[1])[None, :]]
+        last = self._last[e, None]
+        k = np.minimum(place + (along < goal).sum(axis=-1), last)
+        return self._points[e[:, None], k, np.arange(pos.shape[1])[None, :]], k == last
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """(B, N, 2) commands: the GFS on each robot's observation with its guided target."""
-        tgt = self.targets(obs)
+        tgt, at_end = self._look(obs)
         vec = tgt - obs.position
-        guided = Observation(**{**obs.__dict__, "target": tgt,
-                                "target_distance": np.hypot(vec[..., 0], vec[..., 1]),
+        dist = np.hypot(vec[..., 0], vec[..., 1])
+        guided = Observation(**{**obs.__dict__, "target": tgt, "target_distance": dist,
                                 "target_angle": relative_angle(obs.heading, vec)})
-        return self.gfs(guided)
+        return self.gfs(guided, heed=~at_end | (obs.obstacle_distance <= dist))
 
 
 @dataclass(frozen=True, eq=False)
