@@ -77,7 +77,7 @@ class GuidedGFS:
         gfs: The fuzzy controller (FIS1 and FIS2, one genome or one per episode).
         paths: One plan's robot paths per episode (row ``obs.episode``).
         lookahead_m: How far ahead along its path a robot's FIS1 target is, in [m]. The
-            default, 4 m, was chosen on the training maps with the shipped genome: at 8 m
+            default, 4 m, was chosen on the training maps with an earlier genome: at 8 m
             the robots cut corners, and on train-2 one came within the threshold.
         relocate_m: Farther than this from its path, a robot finds its place anew, in [m].
     """
