@@ -39,6 +39,7 @@ from testbed._cli import (
     scenario_argument,
 )
 from testbed.errors import TestbedError
+from testbed.results.benchmark import rigid_ratio
 from testbed.results.paper import PAPER, paper_ratio
 from testbed.scenario.load import load_scenario
 from testbed.scenario.reachability import check_scenario_map
@@ -58,17 +59,6 @@ def max_slope_near(world, radius: float) -> float:
     for px, py in pts:
         near |= (x - px) ** 2 + (y - py) ** 2 <= radius**2
     return float(np.nanmax(t.slope_deg[near]))
-
-
-def rigid_ratio(world) -> float:  # noqa: ANN001
-    """The rigid team's shortest collision-free total path over the straight lines' (inf
-    without a plan)."""
-    from testbed.results.benchmark import plan_for
-
-    plan = plan_for(world)
-    straight = float(np.linalg.norm(world.scenario.team.target - world.start_positions(),
-                                    axis=1).sum())
-    return plan.length_m / straight if plan is not None else float("inf")
 
 
 def _share(text: str) -> float:

@@ -12,7 +12,7 @@ from the other two lines:
   offset is sized (at 0 offset even the smallest disc detours more than the band allows).
 
 Each size is found by bisection on the rigid team's lattice-plan detour
-(`scripts/design_map.rigid_ratio`: every robot more than the collision threshold from
+(`testbed.results.benchmark.rigid_ratio`: every robot more than the collision threshold from
 obstacles and the map's edge, the turn included), aiming at about the middle of the band of
 issue 16 (0.4-0.9 times the paper's detour). No controller takes part. The sizes the scenario
 files hold were picked from the bisection's trace and rounded (22.0 m, 2.75 m, 0.7 m);
@@ -25,18 +25,14 @@ Run: ``python scripts/design_test_map.py`` (about 4 minutes).
 from __future__ import annotations
 
 import dataclasses
-import sys
-from pathlib import Path
 
 from testbed._cli import ArgParser, int_at_least, run_cli
 from testbed._repo import scenarios_dir
+from testbed.results.benchmark import rigid_ratio
 from testbed.results.paper import paper_ratio
 from testbed.scenario.load import load_scenario
 from testbed.scenario.spec import FbmSpec, Feature
 from testbed.sim.world import build_world
-
-sys.path.insert(0, str(Path(__file__).parent))
-from design_map import rigid_ratio  # noqa: E402
 
 BASE = FbmSpec(seed=6, hurst=0.9, relief_m=1.1, cutoff_m=8.0)
 # the ratios aimed at: about the middle of each band (1 + 0.4..0.9 times the paper's detour)

@@ -79,13 +79,11 @@ def test_the_rigid_detour_is_in_the_band_of_the_paper_detour(name: str) -> None:
     """Issue 16's criterion for the test map: the rigid team's shortest collision-free motion
     (the lattice plan, every robot more than the 1 m threshold from obstacles and the edge)
     detours 0.4 to 0.9 times what the paper's controller did."""
-    from testbed.results.benchmark import plan_for
+    from testbed.results.benchmark import rigid_ratio
 
-    world = _world(name)
-    plan = plan_for(world)
-    assert plan is not None
-    straight = np.linalg.norm(world.scenario.team.target - world.start_positions(), axis=1)
-    share = (plan.length_m / straight.sum() - 1.0) / (paper_ratio(name) - 1.0)
+    ratio = rigid_ratio(_world(name))
+    assert math.isfinite(ratio), "no plan"
+    share = (ratio - 1.0) / (paper_ratio(name) - 1.0)
     assert 0.4 <= share <= 0.9
 
 

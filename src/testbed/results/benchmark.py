@@ -83,6 +83,15 @@ def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32) -> Plan |
     return planner.plan(world.layout.start, world.layout.goal)
 
 
+def rigid_ratio(world: World) -> float:
+    """The yardstick plan's total robot path over the straight lines' (inf without a plan):
+    the rigid team's shortest collision-free detour, as issue 16's test-map criterion reads it."""
+    plan = plan_for(world)
+    straight = float(np.linalg.norm(world.scenario.team.target - world.start_positions(),
+                                    axis=1).sum())
+    return plan.length_m / straight if plan is not None else math.inf
+
+
 def _row(name: str, world: World, metrics: Any, plan: Plan | None, wall_s: float  # noqa: ANN401
          ) -> dict[str, Any]:
     lim = world.scenario.limits
