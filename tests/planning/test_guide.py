@@ -1,4 +1,5 @@
-"""The guided team's plan: its margin where it can, less where it must, straight lines last."""
+"""The guided team's plan: its margin where it can, the threshold where it must, straight
+lines last."""
 
 from __future__ import annotations
 
@@ -32,23 +33,27 @@ def _plans(world, clearance: float):  # noqa: ANN001, ANN202
 def test_the_plan_keeps_the_margin_where_it_can(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     world = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
     plan = guide_plan(world, Guidance(margin_m=0.5))
-    assert plan is not None and plan.clearance_m == 1.5
-    assert plan.min_clearance_m > 1.4  # checked at quarters: at most a little under
+    assert plan is not None and plan.soft_m == 0.5
+    assert plan.min_clearance_m > 1.5
+    hard = _plans(world, 1.5)  # the plan that must keep the margin: the same way round
+    assert plan.length_m == pytest.approx(hard.length_m, rel=0.01)
     assert guide_plan(world, Guidance(margin_m=0.5)) is plan  # planned once per world
+    assert guide_plan(world, Guidance(margin_m=0.0)).min_clearance_m < 1.4  # no band: hugs
 
 
-def test_where_the_margin_cannot_be_kept_it_is_halved_then_dropped(
+def test_where_the_margin_cannot_be_kept_the_plan_still_keeps_the_threshold(
         write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
-    # open map: a robot starts 4 m from the map's edge, so 1 + 4 m fails, 1 + 2 m holds
+    # open map: a robot starts 4 m from the map's edge, so no plan keeps 1 + 4 m
     open_world = _world(write_scenario, flat_doc, tmp_path, None, "open")
     assert _plans(open_world, 5.0) is None
     plan = guide_plan(open_world, Guidance(margin_m=4.0))
-    assert plan is not None and plan.clearance_m == 3.0
-    # through the gap no plan keeps 1 + 8 m or 1 + 4 m: the margin is dropped
+    assert plan is not None and plan.clearance_m == 1.0 and plan.min_clearance_m > 3.9
+    # over the wall's end no plan keeps 1 + 8 m or 1 + 4 m: it keeps the threshold
     gap = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
     assert _plans(gap, 9.0) is None and _plans(gap, 5.0) is None
     plan = guide_plan(gap, Guidance(margin_m=8.0))
     assert plan is not None and plan.clearance_m == gap.scenario.limits.collision_threshold_m
+    assert plan.min_clearance_m > 1.0
 
 
 def test_without_any_plan_each_robot_drives_its_straight_line(

@@ -75,3 +75,22 @@ def test_no_plan_from_an_invalid_pose() -> None:
     planner = LatticePlanner(_tmap(_wall(10)), SQUARE, 1.0, spacing_m=1.0, headings=16)
     assert planner.plan(Pose2D(15.0, 5.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None  # in the wall
     assert planner.plan(Pose2D(0.5, 15.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None  # at the edge
+
+
+def test_a_soft_margin_is_kept_where_the_map_allows_and_given_up_where_it_must() -> None:
+    """Off the gap's centre line a plan at the threshold hugs the gap's edge; with a 0.5 m
+    soft band it keeps 1.5 m through a 6.5 m gap, and still passes a 4.5 m one (1.25 m at
+    best) rather than finding none."""
+    start, goal = Pose2D(5.0, 11.0, 0.0), Pose2D(25.0, 11.0, math.pi / 2)
+    wide = _tmap(_wall(14))
+    hard = LatticePlanner(wide, SQUARE, 1.0, spacing_m=1.0, headings=16).plan(start, goal)
+    soft = LatticePlanner(wide, SQUARE, 1.0, spacing_m=1.0, headings=16, soft_m=0.5).plan(
+        start, goal)
+    assert hard.min_clearance_m < 1.4
+    assert soft.min_clearance_m > 1.5 and soft.soft_m == 0.5 and soft.clearance_m == 1.0
+    assert soft.length_m < 1.02 * hard.length_m  # the band's cost is not travel
+    assert soft.length_m <= soft.lattice_length_m + 1e-9 < 1.1 * soft.length_m
+    narrow = LatticePlanner(_tmap(_wall(10)), SQUARE, 1.0, spacing_m=1.0, headings=16,
+                            soft_m=0.5).plan(start, goal)
+    assert narrow is not None and 1.2 < narrow.min_clearance_m < 1.5
+    np.testing.assert_allclose(narrow.robot_paths[-1], goal.apply(SQUARE), atol=1e-12)

@@ -2,10 +2,12 @@
 
 A guided controller file names its `Guidance`; every robot of the team runs the same
 deterministic planner (`testbed.planning.lattice`) on the same map and task, so each holds the
-same plan without a message. The plan keeps every robot ``margin_m`` beyond the collision
-threshold where it can; where no plan keeps that margin (a start or goal in a narrow place),
-the margin is halved, then dropped; where there is no plan at all, each robot's path is the
-straight line to its target (it is then a reactive GFS). Plans are computed once per world.
+same plan without a message. The plan keeps every robot beyond the collision threshold, and
+``margin_m`` beyond it where the map allows: moves inside that band cost more the deeper they
+reach, so the plan enters the band only where it must (a narrow gap, a start or goal in a
+narrow place), and there as shallowly as it can. Where there is no plan at all, each robot's
+path is the straight line to its target (it is then a reactive GFS). Plans are computed once
+per world.
 """
 
 from __future__ import annotations
@@ -29,12 +31,15 @@ class Guidance:
 
     Attributes:
         margin_m: Wanted clearance beyond the collision threshold along the plan, in [m].
+        margin_weight: A move at the threshold costs 1 + this times its travel (less, the
+            farther from the threshold; see `LatticePlanner`'s ``soft_weight``).
         lookahead_m: How far ahead along its path a robot's FIS1 target is, in [m].
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
     """
 
     margin_m: float = 0.5
+    margin_weight: float = 10.0
     lookahead_m: float = 4.0
     spacing_m: float = 1.0
     headings: int = 32
@@ -42,9 +47,10 @@ class Guidance:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = finite_number(getattr(self, f.name))
-            if value is None or value < 0 or (f.name != "margin_m" and value <= 0):
+            zero = f.name in ("margin_m", "margin_weight")
+            if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
-                                 f"{'>= 0' if f.name == 'margin_m' else '> 0'}, got "
+                                 f"{'>= 0' if zero else '> 0'}, got "
                                  f"{getattr(self, f.name)!r}")
         if not float(self.headings).is_integer() or self.headings < 4:
             raise ValueError(f"guidance 'headings' must be an integer >= 4, got "
@@ -86,14 +92,11 @@ def guide_plan(world: World, guidance: Guidance) -> Plan | None:
     hit = _PLANS.get(key)
     if hit is not None and hit[0]() is world:
         return hit[1]
-    threshold = world.scenario.limits.collision_threshold_m
-    plan = None
-    for margin in dict.fromkeys((guidance.margin_m, guidance.margin_m / 2, 0.0)):
-        planner = LatticePlanner(world.tmap, world.layout.offsets, threshold + margin,
-                                 guidance.spacing_m, guidance.headings)
-        plan = planner.plan(world.layout.start, world.layout.goal)
-        if plan is not None:
-            break
+    planner = LatticePlanner(world.tmap, world.layout.offsets,
+                             world.scenario.limits.collision_threshold_m, guidance.spacing_m,
+                             guidance.headings, soft_m=guidance.margin_m,
+                             soft_weight=guidance.margin_weight)
+    plan = planner.plan(world.layout.start, world.layout.goal)
     for k in [k for k, (ref, _) in _PLANS.items() if ref() is None]:
         del _PLANS[k]  # forget worlds that are gone
     _PLANS[key] = (weakref.ref(world), plan)

@@ -6,11 +6,14 @@ the same ground, but each robot must reach its own target, so the yaw is tracked
 pose is valid when every robot is more than the clearance from the nearest point of an
 obstacle cell and from the map's edge (`testbed.terrain.clearance`); a move between two
 lattice poses is valid when the poses at a quarter, half and three quarters of it are too,
-and it costs the exact sum of the robots' travel along those four pieces.
+and it costs the exact sum of the robots' travel along those four pieces. With a soft margin,
+a move's cost also grows with how far its end poses reach into a band of that width beyond the
+clearance, so the plan keeps the band where the map allows and enters it only where it must.
 `scipy.sparse.csgraph.dijkstra` finds the cheapest lattice path from the start pose to the
 goal pose (both joined to their nearest valid lattice poses), and a greedy pass then
 straightens it: from each kept pose, the farthest later one reachable by a straight,
-uniformly turning move that stays valid at fine samples is kept next. The search is
+uniformly turning move that stays valid at fine samples, and comes no nearer the obstacles
+than the poses it replaces (up to the band), is kept next. The search is
 deterministic (no random sampling), and the result is a polyline of team poses whose robots'
 paths are feasible for the rigid team at the given clearance.
 """
@@ -24,6 +27,16 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
+from testbed.planning.moves import (
+    fine_pieces,
+    length,
+    move,
+    robots,
+    sample,
+    straighten,
+    turn,
+    unwrap,
+)
 from testbed.sim.layout import Pose2D
 from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.traversability import TraversabilityMap
@@ -34,7 +47,6 @@ _LONG = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
 _MOVES = tuple((dx, dy, dh) for dx, dy in _SHORT for dh in (-1, 0, 1)) + tuple(
     (dx, dy, 0) for dx, dy in _LONG) + ((0, 0, -1), (0, 0, 1))
 _PIECES = 4  # a lattice move is checked and costed in this many pieces
-_FINE_M = 0.05  # straightened moves are checked every this much robot travel [m]
 
 
 @dataclass(frozen=True)
@@ -48,6 +60,7 @@ class Plan:
         length_m: The sum over robots of their path lengths, in [m].
         lattice_length_m: The same before straightening, in [m].
         clearance_m: The clearance the plan was made for, in [m].
+        soft_m: The width of the band beyond the clearance that the plan avoids, in [m].
         min_clearance_m: The smallest exact distance of a sampled robot position to an
             obstacle or the map's edge (more than ``clearance_m``, unless a lattice move the
             straightening kept dips between its checked quarters), in [m].
@@ -59,15 +72,7 @@ class Plan:
     lattice_length_m: float
     clearance_m: float
     min_clearance_m: float
-
-
-def _robots(pose: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(..., N, 2) robot positions of (..., 3) poses."""
-    c, s = np.cos(pose[..., 2:3]), np.sin(pose[..., 2:3])
-    ox, oy = offsets[:, 0], offsets[:, 1]
-    x = pose[..., 0:1] + c * ox - s * oy
-    y = pose[..., 1:2] + s * ox + c * oy
-    return np.stack([x, y], axis=-1)
+    soft_m: float = 0.0
 
 
 class _Clearance:
@@ -108,13 +113,19 @@ class LatticePlanner:
         raster_m: Spacing of the clearance raster in [m] (its bound is low by up to half a
             raster diagonal; default an eighth of the lattice spacing; it must divide the
             spacing into a multiple of 4 steps).
+        soft_m: Width of a band beyond the clearance that the plan avoids where it can, in
+            [m] (0: none). A move's cost is its travel times 1 + ``soft_weight`` times the
+            mean depth, as a fraction of the band, of its nearest robot in it at its checked
+            poses (the ends and the quarters).
+        soft_weight: How much a move deep in the band costs over its travel.
     """
 
     def __init__(self, tmap: TraversabilityMap, offsets: np.ndarray, clearance_m: float,
-                 spacing_m: float = 1.0, headings: int = 32, raster_m: float | None = None
-                 ) -> None:
+                 spacing_m: float = 1.0, headings: int = 32, raster_m: float | None = None,
+                 soft_m: float = 0.0, soft_weight: float = 10.0) -> None:
         self.offsets = np.asarray(offsets, dtype=float)
         self.clearance_m = float(clearance_m)
+        self.soft_m, self.soft_weight = float(soft_m), float(soft_weight)
         self.spacing = float(spacing_m)
         self.period = 2.0 * math.pi
         self.headings = int(headings)
@@ -138,9 +149,19 @@ class LatticePlanner:
         return np.stack([idx[..., 0] * self.spacing, idx[..., 1] * self.spacing,
                          idx[..., 2] * (self.period / self.headings)], axis=-1)
 
+    def lowest(self, poses: np.ndarray) -> np.ndarray:
+        """(...,) a lower bound of the nearest robot's clearance at each (..., 3) pose."""
+        return self.field.lower(robots(poses, self.offsets)).min(axis=-1)
+
     def valid(self, poses: np.ndarray) -> np.ndarray:
         """(...,) whether every robot of each (..., 3) pose keeps the clearance."""
-        return (self.field.lower(_robots(poses, self.offsets)) > self.clearance_m).all(axis=-1)
+        return self.lowest(poses) > self.clearance_m
+
+    def _depth(self, lowest: np.ndarray) -> np.ndarray:
+        """How deep into the soft band a pose's nearest robot is, as a fraction of it."""
+        if self.soft_m <= 0:
+            return np.zeros_like(lowest)
+        return np.clip((self.clearance_m + self.soft_m - lowest) / self.soft_m, 0.0, 1.0)
 
     def _nodes(self) -> np.ndarray:
         """(n, 3) every lattice node (column, row, heading), in the order of `_flat`."""
@@ -174,6 +195,9 @@ class LatticePlanner:
         ok_mask[pad:-pad, pad:-pad] = f.safe > self.clearance_m
         width = ok_mask.shape[1]
         flat_mask = ok_mask.ravel()
+        flat_safe = np.full(ok_mask.shape, -np.inf)
+        flat_safe[pad:-pad, pad:-pad] = f.safe
+        flat_safe = flat_safe.ravel()
         arm_r = np.rint((arm[..., 1] - f.y0) / f.h).astype(np.intp) + 1 + pad  # (fine, N)
         arm_c = np.rint((arm[..., 0] - f.x0) / f.h).astype(np.intp) + 1 + pad
         arm_lin = arm_r * width + arm_c  # (fine, N): a robot's offset in the flat mask
@@ -188,6 +212,15 @@ class LatticePlanner:
         cc0, rr0 = nodes[:, 0] * per, nodes[:, 1] * per
         self._valid = clear(cc0, rr0, nodes[:, 2] * _PIECES)
         src = np.flatnonzero(self._valid)
+        def depth_at(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
+            """The soft band's depth at raster centre (cc, rr) and fine heading fh."""
+            lin = (rr * width + cc)[:, None] + arm_lin[fh]
+            return self._depth(np.take(flat_safe, lin).min(axis=1))
+
+        depth = np.zeros(len(nodes))
+        if self.soft_m > 0:
+            depth[src] = depth_at(cc0[src], rr0[src], nodes[src, 2] * _PIECES)
+        self._node_depth = depth
         rows, cols, costs = [], [], []
         k = np.arange(_PIECES + 1)
         for dx, dy, dh in _MOVES:
@@ -205,13 +238,19 @@ class LatticePlanner:
             cost_h = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(1, 2))
             h = nodes[ia, 2]
             valid = np.ones(len(ia), dtype=bool)
+            deep = depth[ia] + depth[ib]  # the band's depth summed over the checked poses
             for j in range(1, _PIECES):
                 step_c, step_r = divmod(j * dx * per, _PIECES), divmod(j * dy * per, _PIECES)
                 assert step_c[1] == 0 and step_r[1] == 0  # whole raster points
-                valid &= clear(cc0[ia] + step_c[0], rr0[ia] + step_r[0], fh[h, j])
-            rows.append(ia[valid])
-            cols.append(ib[valid])
-            costs.append(cost_h[h[valid]])
+                cc, rr = cc0[ia] + step_c[0], rr0[ia] + step_r[0]
+                valid &= clear(cc, rr, fh[h, j])
+                if self.soft_m > 0:
+                    deep += depth_at(cc, rr, fh[h, j])
+            ia, ib = ia[valid], ib[valid]
+            rows.append(ia)
+            cols.append(ib)
+            costs.append(cost_h[h[valid]]
+                         * (1.0 + self.soft_weight * deep[valid] / (_PIECES + 1)))
         n = self.nx * self.ny * h_n
         self._graph = sparse.csr_matrix(
             (np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
@@ -219,9 +258,11 @@ class LatticePlanner:
 
     # --- planning ---------------------------------------------------------------------------
 
-    def _anchor(self, pose: np.ndarray, reverse: bool) -> list[tuple[int, float]]:
-        """Valid lattice nodes near a pose that a straight move joins to it (with costs)."""
+    def _anchor(self, pose: np.ndarray, reverse: bool) -> list[tuple[int, float, float]]:
+        """Valid lattice nodes near a pose that a straight move joins to it (with costs as
+        the graph's, and travel)."""
         near = []
+        pose_depth = float(self._depth(self.lowest(pose[None]))[0])
         c0, r0 = int(round(pose[0] / self.spacing)), int(round(pose[1] / self.spacing))
         h0 = int(round((pose[2] % self.period) / (self.period / self.headings)))
         for dc in (-1, 0, 1):
@@ -231,12 +272,14 @@ class LatticePlanner:
                     if not (0 <= idx[0] < self.nx and 0 <= idx[1] < self.ny):
                         continue
                     node = self._pose(idx)
-                    node[2] = pose[2] + _turn(pose[2], node[2], self.period)
+                    node[2] = pose[2] + turn(pose[2], node[2], self.period)
                     a, b = (node, pose) if reverse else (pose, node)
-                    cost, ok = _move(a[None], b[None], self.offsets, self.valid,
-                                     _fine_pieces(a, b, self.offsets))
-                    if ok[0] and self._valid[self._flat(idx)]:
-                        near.append((int(self._flat(idx)), float(cost[0])))
+                    cost, ok = move(a[None], b[None], self.offsets, self.valid,
+                                     fine_pieces(a, b, self.offsets))
+                    j = int(self._flat(idx))
+                    if ok[0] and self._valid[j]:
+                        soft = 1.0 + self.soft_weight * 0.5 * (pose_depth + self._node_depth[j])
+                        near.append((j, float(cost[0]) * soft, float(cost[0])))
         return near
 
     def plan(self, start: Pose2D, goal: Pose2D) -> Plan | None:
@@ -248,11 +291,11 @@ class LatticePlanner:
         sources, sinks = self._anchor(s, reverse=False), self._anchor(g, reverse=True)
         if not sources or not sinks:
             return None
-        ids = [i for i, _ in sources]
+        ids = [i for i, _, _ in sources]
         dist, pred, origin = dijkstra(graph, indices=ids, return_predecessors=True,
                                       min_only=True)
-        first_cost = dict(sources)
-        best = min(((first_cost[int(origin[j])] + dist[j] + c, j) for j, c in sinks
+        first = {i: (c, t) for i, c, t in sources}
+        best = min(((first[int(origin[j])][0] + dist[j] + c, j, t) for j, c, t in sinks
                     if np.isfinite(dist[j])), default=None)
         if best is None:
             return None
@@ -261,80 +304,21 @@ class LatticePlanner:
             chain.append(int(pred[chain[-1]]))
         chain.reverse()
         poses = [s, *(self._unflat_pose(j) for j in chain), g]
-        poses = _unwrap(np.array(poses), self.period)
-        straight = _straighten(poses, self.offsets, self.valid)
-        paths = _sample(straight, self.offsets)
+        poses = unwrap(np.array(poses), self.period)
+        if self.soft_m > 0:  # the lattice path's travel, without the band's cost
+            moves, _ = move(poses[1:-2], poses[2:-1], self.offsets, self.valid, _PIECES)
+            travel = first[int(origin[best[1]])][1] + float(moves.sum()) + best[2]
+        else:
+            travel = best[0]
+        straight = straighten(poses, self.offsets, self.lowest, self.clearance_m,
+                               self.clearance_m + self.soft_m)
+        paths = sample(straight, self.offsets)
         _, d = self.exact.query(paths.reshape(1, -1, 2))
-        return Plan(poses=straight, robot_paths=paths, length_m=_length(paths),
-                    lattice_length_m=best[0], clearance_m=self.clearance_m,
-                    min_clearance_m=float(d.min()))
+        return Plan(poses=straight, robot_paths=paths, length_m=length(paths),
+                    lattice_length_m=travel, clearance_m=self.clearance_m,
+                    min_clearance_m=float(d.min()), soft_m=self.soft_m)
 
     def _unflat_pose(self, j: int) -> np.ndarray:
         h = j % self.headings
         cr = j // self.headings
         return self._pose(np.array([cr // self.ny, cr % self.ny, h]))
-
-
-def _turn(a: float, b: float, period: float) -> float:
-    """The turn from yaw a to yaw b the short way, modulo the team's symmetry period."""
-    return (b - a + period / 2) % period - period / 2
-
-
-def _unwrap(poses: np.ndarray, period: float) -> np.ndarray:
-    """Each pose's yaw as the one before plus the short turn to it, so that interpolation
-    between neighbours turns the short way; the last pose keeps its yaw exactly (the goal)."""
-    out = poses.copy()
-    for k in range(1, len(out)):
-        out[k, 2] = out[k - 1, 2] + _turn(out[k - 1, 2], poses[k, 2], period)
-    return out
-
-
-def _move(a: np.ndarray, b: np.ndarray, offsets: np.ndarray, valid, pieces: int  # noqa: ANN001
-          ) -> tuple[np.ndarray, np.ndarray]:
-    """Cost (robot travel over ``pieces`` pieces) and validity of straight moves a -> b."""
-    t = np.linspace(0.0, 1.0, pieces + 1)[:, None, None]
-    poses = a[None] + t * (b - a)[None]  # (pieces + 1, M, 3)
-    ok = valid(poses[1:-1]).all(axis=0) if pieces > 1 else np.ones(len(a), dtype=bool)
-    pts = _robots(poses, offsets)  # (pieces + 1, M, N, 2)
-    steps = np.diff(pts, axis=0)
-    cost = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(0, 2))
-    return cost, ok
-
-
-def _fine_pieces(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> int:
-    """Pieces for a move so that no robot travels more than _FINE_M between checks."""
-    radius = float(np.max(np.linalg.norm(offsets, axis=1)))
-    travel = float(np.hypot(*(b[:2] - a[:2]))) + radius * abs(float(b[2] - a[2]))
-    return max(2, int(math.ceil(travel / _FINE_M)))
-
-
-def _straighten(poses: np.ndarray, offsets: np.ndarray, valid) -> np.ndarray:  # noqa: ANN001
-    """Greedy shortcuts: from each kept pose, the farthest later pose joined by a valid
-    straight move."""
-    kept = [0]
-    while kept[-1] < len(poses) - 1:
-        i = kept[-1]
-        j = len(poses) - 1
-        while j > i + 1:
-            _, ok = _move(poses[i][None], poses[j][None], offsets, valid,
-                          _fine_pieces(poses[i], poses[j], offsets))
-            if ok[0]:
-                break
-            j -= 1
-        kept.append(j)
-    return poses[kept]
-
-
-def _sample(poses: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(M, N, 2) robot positions along straight moves between the poses, finely."""
-    parts = []
-    for a, b in zip(poses[:-1], poses[1:], strict=True):
-        t = np.linspace(0.0, 1.0, _fine_pieces(a, b, offsets) + 1)[:-1, None]
-        parts.append(_robots(a[None] + t * (b - a)[None], offsets))
-    parts.append(_robots(poses[-1:], offsets))
-    return np.concatenate(parts)
-
-
-def _length(paths: np.ndarray) -> float:
-    steps = np.diff(paths, axis=0)
-    return float(np.hypot(steps[..., 0], steps[..., 1]).sum())
