@@ -111,6 +111,28 @@ def scenario_argument(item: str) -> Path:
 
 CONTROLLER_HELP = ("controller JSON file or 'apf' (default: the best controller shipped in "
                    "models/)")
+FAULT_HELP = ("inject a fault: distance-noise=SIGMA_M, angle-noise=SIGMA_DEG, dead-robot, "
+              "stuck-command or delay=STEPS (testbed.episodes.faults)")
+
+
+def fault_arg(text: str):  # noqa: ANN201
+    """A ``--fault KIND[=VALUE]`` (a `testbed.episodes.faults.Fault`)."""
+    from testbed.episodes.faults import Fault
+
+    try:
+        return Fault.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_fault_options(p: argparse.ArgumentParser, seed: bool = True) -> None:
+    """``--fault`` (and ``--fault-seed``, the seed of its draws)."""
+    p.add_argument("--fault", type=fault_arg, default=None, metavar="KIND[=VALUE]",
+                   help=FAULT_HELP)
+    if seed:
+        p.add_argument("--fault-seed", type=int_at_least(0), default=0,
+                       help="seed of the fault's draws: which robot, when, the noise "
+                            "(default 0)")
 
 
 # the options for the GeneratorSpec fields: --<field with dashes>

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from testbed._cli import ArgParser, int_at_least, path_arg, progress_bar, run_cli
+from testbed._cli import (
+    ArgParser,
+    add_fault_options,
+    int_at_least,
+    path_arg,
+    progress_bar,
+    run_cli,
+)
 from testbed.sim.physics import BACKENDS
 from testbed.training.executors import EXECUTOR_NAMES
 
@@ -37,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
     p.add_argument("--workers", type=int_at_least(1), default=None)
     p.add_argument("--chunk", type=int_at_least(1), default=8, help="maps per lockstep batch")
+    add_fault_options(p, seed=False)  # its draws come from --seed and each map's name
     p.add_argument("--out", type=path_arg, required=True, help="output directory (a rerun "
                    "with the same settings resumes)")
     args = p.parse_args(argv)
@@ -71,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         prepare_out_dir(args.out)
         settings = BenchmarkSettings(maps=args.maps, seed=args.seed, scenarios=scenarios,
                                      controllers=tuple(controllers), physics=args.physics,
-                                     chunk=args.chunk)
+                                     chunk=args.chunk,
+                                     fault=None if args.fault is None else args.fault.label())
         bar = progress_bar(0, "maps")
 
         def progress(rows: list[dict], total: int) -> None:

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import sys
 
-from testbed._cli import CONTROLLER_HELP, ArgParser, path_arg, progress_bar, run_cli
+from testbed._cli import (
+    CONTROLLER_HELP,
+    ArgParser,
+    add_fault_options,
+    path_arg,
+    progress_bar,
+    run_cli,
+)
 from testbed.sim.physics import BACKENDS
 
 
@@ -17,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--physics", choices=BACKENDS, default="mujoco")
     parser.add_argument("--out", type=path_arg, required=True, help="output directory")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_fault_options(parser)
     args = parser.parse_args(argv)
 
     def body() -> int:
@@ -32,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         prepare_out_dir(args.out)  # before the episodes, so a bad --out costs nothing
         bar = progress_bar(len(worlds), "episodes") if len(worlds) > 1 else None
         metrics = evaluate(worlds, controller, source, args.physics, args.out,
-                           figures=not args.no_figures,
+                           figures=not args.no_figures, fault=args.fault,
+                           fault_seed=args.fault_seed,
                            on_episode=None if bar is None else lambda m: bar.update(1))
         if bar is not None:
             bar.close()

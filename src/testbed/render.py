@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import sys
 
-from testbed._cli import ArgParser, int_at_least, path_arg, positive_float, run_cli
+from testbed._cli import (
+    ArgParser,
+    add_fault_options,
+    int_at_least,
+    path_arg,
+    positive_float,
+    run_cli,
+)
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")  # containers that take libx264
 
@@ -30,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--width", type=int_at_least(16), default=960)
     p.add_argument("--height", type=int_at_least(16), default=544)
     p.add_argument("--out", type=path_arg, required=True, help="output .mp4")
+    add_fault_options(p)
     args = p.parse_args(argv)
 
     def body() -> int:
@@ -52,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.history:
             hist = load_history(args.history, world)
         else:
-            hist = simulate_history(world, load_controller(args.controller)[0], args.physics)
+            hist = simulate_history(world, load_controller(args.controller)[0], args.physics,
+                                    args.fault, args.fault_seed)
         frames = render_video(world, hist, args.out, camera=args.camera, fps=args.fps,
                               speed=args.speed, max_seconds=args.max_seconds,
                               width=args.width, height=args.height)

@@ -27,6 +27,8 @@ def test_bad_render_inputs(write_scenario, flat_doc, tmp_path) -> None:
         (["--speed", "inf", "--out", str(tmp_path / "a.mp4")], "--speed"),
         (["--width", "100000", "--out", str(tmp_path / "a.mp4")], "px a side"),
         (["--out", str(tmp_path / "a.gif")], "must end in"),
+        (["--fault", "sun-storm", "--out", str(tmp_path / "a.mp4")], "unknown fault"),
+        (["--fault", "delay=-2", "--out", str(tmp_path / "a.mp4")], "delay=STEPS"),
         (["--out", str(tmp_path)], "existing directory"),
         (["--history", str(save_history(tmp_path / "empty.npz", 0)), "--out",
           str(tmp_path / "a.mp4")], "at least one sample"),

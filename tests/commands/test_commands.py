@@ -15,6 +15,8 @@ from testbed import map as map_cli
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
 
+from _support import one_line
+
 
 def test_map_cli_writes_arrays_png_and_scene(write_scenario, flat_doc, tmp_path) -> None:
     flat_doc["terrain"]["features"] = [
@@ -70,6 +72,31 @@ def test_evaluate_kinematic_and_several(write_scenario, flat_doc, tmp_path) -> N
     assert [m["scenario"] for m in summary] == ["flat", "other"]
     assert (out / "other" / "metrics.json").exists()
     assert summary[0]["energy_j"] is None
+
+
+def test_evaluate_with_a_fault_records_it(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: ANN001
+    """A stuck command, drawn from --fault-seed, changes the run and is in metrics.json."""
+    from testbed.episodes.faults import fault_draw
+
+    path = write_scenario(flat_doc)
+    base = ["--scenario", str(path), "--physics", "kinematic", "--controller", "apf",
+            "--no-figures"]
+    assert evaluate_cli.main([*base, "--out", str(tmp_path / "clean")]) == 0
+    assert evaluate_cli.main([*base, "--fault", "stuck-command", "--fault-seed", "3",
+                              "--out", str(tmp_path / "stuck")]) == 0
+    clean = json.loads((tmp_path / "clean" / "metrics.json").read_text())
+    stuck = json.loads((tmp_path / "stuck" / "metrics.json").read_text())
+    robot, onset = fault_draw(3, "flat", 4, flat_doc["limits"]["max_time_s"])
+    assert "fault" not in clean
+    assert stuck["fault"]["fault"] == "stuck-command" and stuck["fault"]["robot"] == robot
+    assert stuck["fault"]["onset_s"] == pytest.approx(onset, abs=0.1)
+    assert stuck["path_length_total_m"] != clean["path_length_total_m"]
+    capsys.readouterr()
+    try:
+        code = evaluate_cli.main([*base, "--fault", "delay=1.5", "--out", str(tmp_path / "x")])
+    except SystemExit as exc:
+        code = exc.code
+    one_line(capsys, code, "whole number")
 
 
 def test_bad_controller_file(write_scenario, flat_doc, tmp_path, capsys) -> None:

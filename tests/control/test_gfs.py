@@ -145,7 +145,7 @@ def test_batched_genomes_drive_their_own_episodes() -> None:
     ctrl = GFSController(pop)
     obs = _obs(np.tile([12.0, 3.0], 3)[:6], np.zeros(6), np.full(6, 2.0), np.full(6, 0.5))
     fields = {k: v.reshape(3, 2, *v.shape[2:]) for k, v in obs.__dict__.items()
-              if k not in ("episode", "time_s")}
+              if k not in ("episode", "time_s") and v is not None}
     obs = Observation(**fields, episode=np.arange(3), time_s=np.zeros(3))
     cmd = ctrl(obs)
     for e in range(3):

@@ -173,3 +173,25 @@ def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
                               cell_distance=z + 50.0, episode=live,
                               time_s=np.zeros(live.size))
             np.testing.assert_array_equal(ctrl.targets(obs), ref.targets(live, pos[live]))
+
+
+def test_a_sensing_fault_on_the_target_reaches_the_look_ahead_target() -> None:
+    """A fault's error on the target channel (testbed.episodes.faults) is added to the
+    distance and angle of each robot's own look-ahead target, robot by robot."""
+    seen = []
+
+    class Spy:
+        def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
+            seen.append(obs)
+            return np.zeros(obs.position.shape)
+
+    pos = np.array([[3.0, 0.5], [1.0, 10.0]])
+    GuidedGFS(Spy(), [_line_paths()], lookahead_m=4.0)(_obs(pos))  # type: ignore[arg-type]
+    error = np.array([[[0.5, 0.1], [-0.2, -3.1]]])
+    GuidedGFS(Spy(), [_line_paths()], lookahead_m=4.0)(  # type: ignore[arg-type]
+        Observation(**{**_obs(pos).__dict__, "target_error": error}))
+    clean, noisy = seen
+    np.testing.assert_allclose(noisy.target_distance, clean.target_distance + error[..., 0])
+    turned = np.angle(np.exp(1j * (clean.target_angle + error[..., 1])))
+    np.testing.assert_allclose(noisy.target_angle, turned, atol=1e-12)
+    assert abs(turned[0, 1]) < np.pi  # wrapped

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from testbed.control.sensing import HEADING_MIN_SPEED, Sensor, relative_angle
+from testbed.control.sensing import HEADING_MIN_SPEED, Observation, Sensor, relative_angle
 from testbed.sim.physics.base import TeamState
 from testbed.terrain.traversability import TraversabilityMap
 
@@ -149,5 +149,10 @@ def test_subset_keeps_every_field() -> None:
     obs = sensor.observe(_state(np.array([[[5.0, 5.0]], [[6.0, 6.0]]]), np.zeros((2, 1, 2))),
                          np.array([[[9.0, 5.0]], [[9.0, 9.0]]]))
     sub = obs.subset(np.array([1]))
+    assert obs.target_error is None and sub.target_error is None  # no fault
     for name, value in obs.__dict__.items():
-        np.testing.assert_array_equal(getattr(sub, name), value[1:2])
+        if value is not None:
+            np.testing.assert_array_equal(getattr(sub, name), value[1:2])
+    errors = np.arange(4.0).reshape(2, 1, 2)
+    faulty = Observation(**{**obs.__dict__, "target_error": errors}).subset(np.array([1]))
+    np.testing.assert_array_equal(faulty.target_error, errors[1:2])

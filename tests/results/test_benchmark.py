@@ -87,6 +87,9 @@ def test_wilson_interval() -> None:
     (["--controller", "x=guided:apf"], "guided: needs a GFS"),
     (["--maps", "0"], "nothing to run"),
     (["--maps", "-1"], "--maps"),
+    (["--fault", "sun-storm"], "unknown fault"),
+    (["--fault", "distance-noise=-0.3"], "distance-noise=SIGMA_M"),
+    (["--fault", "dead-robot=1"], "takes no value"),
 ])
 def test_bad_benchmark_input_is_one_line(tmp_path: Path, capsys, argv: list[str],  # noqa: ANN001
                                          fragment: str) -> None:
@@ -128,3 +131,31 @@ def test_the_benchmark_command_knows_the_guided_file_name() -> None:
     from testbed.control.files import GUIDED_FILE
 
     assert benchmark_cli._GUIDED_FILE == GUIDED_FILE
+
+
+def test_a_fault_runs_on_every_controller_and_is_recorded(small_run: Path, tmp_path: Path
+                                                          ) -> None:
+    """A dead robot (drawn per map from the seed) slows the planner's own team; the rows,
+    benchmark.json and summary.md name the fault; a resume with another fault is refused."""
+    from testbed.episodes.faults import fault_draw
+    from testbed.scenario.generate import map_spec
+
+    settings = BenchmarkSettings(**{**SMALL.__dict__, "fault": "dead-robot"})
+    run_benchmark(settings, tmp_path, SerialExecutor())
+    doc = json.loads((tmp_path / "benchmark.json").read_text())
+    assert doc["fault"] == "dead-robot" and doc["settings"]["fault"] == "dead-robot"
+    assert "fault dead-robot" in (tmp_path / "summary.md").read_text()
+    rows = [r for r in read_rows(tmp_path) if r["controller"] != "map"]
+    assert {r["controller"] for r in rows} == {"apf", "planner"}
+    healthy = {(r["controller"], r["map"]): r for r in read_rows(small_run)}
+    slower = 0
+    for r in rows:
+        assert r["fault"] == "dead-robot" and r["fault_seed"] == SMALL.seed
+        limit = map_spec(int(r["map"].removeprefix("gen-")), SMALL.map_size_m).max_time_s
+        robot, onset = fault_draw(SMALL.seed, r["map"], 4, limit)
+        assert r["robot"] == robot and onset <= r["onset_s"] < onset + 0.1 + 1e-9
+        slower += r["time_s"] > healthy[(r["controller"], r["map"])]["time_s"]
+    assert slower >= 2
+    with pytest.raises(RunError, match="other settings.*fault"):
+        run_benchmark(BenchmarkSettings(**{**SMALL.__dict__, "fault": "delay=2"}), tmp_path,
+                      SerialExecutor())

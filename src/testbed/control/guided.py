@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from testbed.control.gfs import GFSController
-from testbed.control.sensing import Observation, relative_angle
+from testbed.control.sensing import Observation, relative_angle, wrap_angle
 from testbed.planning.guide import Guidance, guide_points
 
 if TYPE_CHECKING:
@@ -165,8 +165,12 @@ class GuidedGFS:
         tgt, at_end = self._look(obs)
         vec = tgt - obs.position
         dist = np.hypot(vec[..., 0], vec[..., 1])
+        angle = relative_angle(obs.heading, vec)
+        if obs.target_error is not None:  # a fault's sensing error (testbed.episodes.faults)
+            dist = np.maximum(dist + obs.target_error[..., 0], 0.0)
+            angle = wrap_angle(angle + obs.target_error[..., 1])
         guided = Observation(**{**obs.__dict__, "target": tgt, "target_distance": dist,
-                                "target_angle": relative_angle(obs.heading, vec)})
+                                "target_angle": angle})
         return self.gfs(guided, heed=~at_end | (obs.obstacle_distance <= dist))
 
 

@@ -49,6 +49,8 @@ class Observation:
             use it to pick theirs.
         time_s: (B,) the episode's time in [s] (every robot has a clock; a plan-following
             controller reads it).
+        target_error: (B, N, 2) or None: the error an injected fault put on the target's
+            distance [m] and angle [rad] (`testbed.episodes.faults`); None without one.
     """
 
     position: np.ndarray
@@ -63,13 +65,15 @@ class Observation:
     cell_distance: np.ndarray
     episode: np.ndarray
     time_s: np.ndarray
+    target_error: np.ndarray | None = None
 
     def subset(self, rows: np.ndarray) -> Observation:
         """The observation of some episodes only (rows of the batch)."""
-        return Observation(**{k: v[rows] for k, v in self.__dict__.items()})
+        return Observation(**{k: None if v is None else v[rows]
+                              for k, v in self.__dict__.items()})
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap to (-pi, pi]."""
     return np.pi - np.mod(np.pi - angle, 2 * np.pi)
 
@@ -78,7 +82,7 @@ def relative_angle(heading: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """Signed angle from the heading to vec (..., 2); 0 for a zero vector (no direction: a
     map without obstacles, a robot exactly on its target)."""
     x, y = vec[..., 0], vec[..., 1]
-    return np.where((x == 0.0) & (y == 0.0), 0.0, _wrap(np.arctan2(y, x) - heading))
+    return np.where((x == 0.0) & (y == 0.0), 0.0, wrap_angle(np.arctan2(y, x) - heading))
 
 
 class Sensor:

@@ -9,6 +9,7 @@ import numpy as np
 
 from testbed.control.base import Controller, cap_speed
 from testbed.control.sensing import Observation, Sensor
+from testbed.episodes.faults import Fault, FaultInjector
 from testbed.episodes.result import REASONS, EpisodeResult, StallRule
 from testbed.sim.physics import make_backend
 from testbed.sim.physics.base import TeamState
@@ -122,7 +123,8 @@ def _record(h: _Histories, k: int, state: TeamState, obs: Observation, broken: n
 def run_episodes(worlds: Sequence[World], controller: Controller, physics: str = "mujoco",
                  *, targets: TargetSource | None = None, stall: StallRule | None = None,
                  exact_energy: bool = False, energy: bool = True,
-                 on_step: Callable[[int, int], None] | None = None) -> list[EpisodeResult]:
+                 on_step: Callable[[int, int], None] | None = None,
+                 fault: Fault | None = None, fault_seed: int = 0) -> list[EpisodeResult]:
     """Run one episode per world in lockstep with one controller call per control step.
 
     The controller sees the robots of all running episodes at once (``obs.episode`` says
@@ -146,6 +148,9 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         exact_energy: Integrate actuator work every physics step (MuJoCo).
         energy: False skips the actuator work (MuJoCo; ``energy_j`` is then NaN).
         on_step: Progress callback (step, max_steps).
+        fault: Optional injected fault (`testbed.episodes.faults`): between the sensing and
+            the controller, and between the controller and the actuators.
+        fault_seed: The seed of the fault's draws (with each scenario's name).
 
     Returns:
         One result per world, in order.
@@ -159,6 +164,8 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     h = _Histories(lim.max_steps + 1, b_n, n_r)
     stall_steps = int(round(stall.window_s / dt)) if stall else 0
     sensor = Sensor(worlds)
+    inject = None if fault is None else FaultInjector(
+        fault, fault_seed, [w.scenario.name for w in worlds], n_r, lim.max_time, dt)
     state = backend.reset()
     live = np.arange(b_n)  # the episodes running at the start of this step
     for k in range(lim.max_steps + 1):
@@ -182,10 +189,12 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         rows = np.flatnonzero(h.active)
         cmd = np.zeros((b_n, n_r, 2))
         # only the episodes still running are controlled (and pay for it)
-        raw = controller(obs if rows.size == live.size
-                         else obs.subset(np.searchsorted(live, rows)))
+        seen = obs if rows.size == live.size else obs.subset(np.searchsorted(live, rows))
+        raw = controller(seen if inject is None else inject.sense(seen))
         raw = np.where(np.isfinite(raw), raw, 0.0)  # a NaN or infinite command is no command
         cmd[rows] = cap_speed(raw, lim.vmax[rows, None])
+        if inject is not None:
+            cmd[rows] = inject.act(cmd[rows], rows, k)
         h.cmd[k] = cmd
         state = backend.step(cmd, h.active)
         live = rows

@@ -26,6 +26,7 @@ from testbed._io import atomic_write_json, atomic_write_text, json_safe
 from testbed.control.base import Controller
 from testbed.control.gfs import GFSController
 from testbed.control.guided import GuidedController
+from testbed.episodes.faults import Fault, fault_record
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.errors import RunError
@@ -55,6 +56,8 @@ class BenchmarkSettings:
         spacing_m: The planner's lattice spacing in [m].
         headings: The planner's yaws over a turn.
         map_size_m: Side of the generated maps in [m] (their relief and distances scale).
+        fault: An injected fault, ``KIND[=VALUE]`` (`testbed.episodes.faults`; its draws
+            come from ``seed`` and each map's name), on every controller; None for none.
     """
 
     maps: int = 100
@@ -66,6 +69,7 @@ class BenchmarkSettings:
     spacing_m: float = 1.0
     headings: int = 32
     map_size_m: float = 100.0
+    fault: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """As settings.json holds it."""
@@ -136,14 +140,16 @@ class ChunkTask:
         named = [(name, as_guided(load_controller(source.removeprefix(GUIDED))[0],
                                 source.startswith(GUIDED)))
                  for name, source in self.settings.controllers]
+        run = {"physics": self.settings.physics, "fault_seed": self.settings.seed,
+               "fault": None if self.settings.fault is None else Fault.parse(self.settings.fault)}
         for batch in _compatible(worlds):
             for name, ctrl in named:  # a guided GFS plans each map itself, with its margin
-                rows += _episodes(name, ctrl, batch, by_map, self.settings.physics)
+                rows += _episodes(name, ctrl, batch, by_map, run)
             planned = [w for w in batch if by_map[w.scenario.name] is not None]
             if planned:  # the planner's own runs: each robot tracks its path of the plan
                 follower = PlanFollower([TimedPath.of(by_map[w.scenario.name], PLAN_SPEED_MPS)
                                          for w in planned])
-                rows += _episodes(PLANNER, follower, planned, by_map, self.settings.physics)
+                rows += _episodes(PLANNER, follower, planned, by_map, run)
         return [json_safe(r) for r in rows]
 
 
@@ -174,11 +180,13 @@ def _map_row(world: World, plan: Plan | None, plan_s: float) -> dict[str, Any]:
 
 
 def _episodes(name: str, ctrl: Controller, batch: list[World], plans: dict[str, Plan | None],
-              physics: str) -> list[dict[str, Any]]:
+              run: dict[str, Any]) -> list[dict[str, Any]]:
     t0 = time.perf_counter()
-    results = run_episodes(batch, ctrl, physics)
+    results = run_episodes(batch, ctrl, **run)
     wall = (time.perf_counter() - t0) / len(batch)
-    return [_row(name, w, episode_metrics(r, w), plans[w.scenario.name], wall)
+    fault = run["fault"]
+    return [{**_row(name, w, episode_metrics(r, w), plans[w.scenario.name], wall),
+             **({} if fault is None else fault_record(fault, run["fault_seed"], w))}
             for w, r in zip(batch, results, strict=True)]
 
 
@@ -222,6 +230,7 @@ def _check_settings(out: Path, settings: BenchmarkSettings) -> None:
             saved = json.loads(path.read_text())
         except (OSError, ValueError) as exc:
             raise RunError(f"{path}: corrupt benchmark settings ({exc})") from None
+        saved.setdefault("fault", None)  # a run from before faults had none
         if saved != settings.to_dict():
             differ = sorted(k for k in saved if saved.get(k) != settings.to_dict().get(k))
             raise RunError(f"{out}: holds a benchmark with other settings ({', '.join(differ)}"
@@ -320,7 +329,8 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
     names = [name for name, _ in settings.controllers] + [PLANNER]
     doc = {"controllers": {name: _stats([r for r in rows if r["controller"] == name])
                            for name in names},
-           "maps": len(maps), "plans_found": sum(bool(m["plan_found"]) for m in maps),
+           "fault": settings.fault, "maps": len(maps),
+           "plans_found": sum(bool(m["plan_found"]) for m in maps),
            "settings": settings.to_dict(), "versions": package_versions(),
            "map_rows": maps}
     atomic_write_json(out / "benchmark.json", json_safe(doc))
@@ -330,8 +340,9 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
 
 
 def _summary(doc: dict[str, Any]) -> str:
-    lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}), planner plans "
-             f"found on {doc['plans_found']}", "",
+    fault = f", fault {doc['fault']}" if doc.get("fault") else ""
+    lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}{fault}), planner "
+             f"plans found on {doc['plans_found']}", "",
              "| controller | success [95% CI] | collision | timeout | tilt over limit | "
              "path / planner's (median, p90) | energy [kJ] (median) | ends |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]

@@ -11,6 +11,7 @@ import numpy as np
 from testbed._format import against
 from testbed._io import json_safe
 from testbed.control.base import Controller
+from testbed.episodes.faults import Fault, fault_record
 from testbed.episodes.metrics import EpisodeMetrics, episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.scenario.load import output_names
@@ -19,8 +20,8 @@ from testbed.sim.world import World
 
 def evaluate(worlds: Sequence[World], controller: Controller, source: str, physics: str,
              out: Path, figures: bool = True,
-             on_episode: Callable[[EpisodeMetrics], None] | None = None
-             ) -> list[EpisodeMetrics]:
+             on_episode: Callable[[EpisodeMetrics], None] | None = None,
+             fault: Fault | None = None, fault_seed: int = 0) -> list[EpisodeMetrics]:
     """Run the controller once on every world and write the results.
 
     One world writes ``out/metrics.json`` and ``out/history.npz``; several write those into
@@ -35,6 +36,9 @@ def evaluate(worlds: Sequence[World], controller: Controller, source: str, physi
         out: Output folder.
         figures: Also write the paper's figures.
         on_episode: Called with each episode's metrics as it is done (progress).
+        fault: An injected fault (`testbed.episodes.faults`), recorded in metrics.json with
+            its draws.
+        fault_seed: The seed of the fault's draws.
 
     Returns:
         The metrics of each world, in order.
@@ -43,11 +47,14 @@ def evaluate(worlds: Sequence[World], controller: Controller, source: str, physi
     everything, docs = [], []
     for name, world in zip(names, worlds, strict=True):
         # one at a time: worlds may differ in team size or timing
-        result = run_episodes([world], controller, physics, exact_energy=True)[0]
+        result = run_episodes([world], controller, physics, exact_energy=True, fault=fault,
+                              fault_seed=fault_seed)[0]
         where = out if len(worlds) == 1 else out / name
         where.mkdir(parents=True, exist_ok=True)
         metrics = episode_metrics(result, world)
         doc = {**metrics.to_dict(), "controller": source}
+        if fault is not None:
+            doc["fault"] = fault_record(fault, fault_seed, world)
         (where / "metrics.json").write_text(json.dumps(json_safe(doc), indent=2) + "\n")
         np.savez_compressed(where / "history.npz", **result.to_npz_dict())
         if figures:

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from testbed.control.base import Controller
+from testbed.episodes.faults import Fault
 from testbed.episodes.runner import run_episode
 from testbed.errors import HistoryError, TestbedError
 from testbed.results.maps import ROBOT_COLOURS
@@ -271,10 +272,10 @@ def frame_samples(t: np.ndarray, fps: int, speed: float, max_seconds: float | No
     return np.clip(np.searchsorted(t, times + 1e-9, side="right") - 1, 0, t.size - 1)
 
 
-def simulate_history(world: World, controller: Controller, physics: str
-                     ) -> dict[str, np.ndarray]:
-    """Run the episode and keep what rendering needs."""
-    r = run_episode(world, controller, physics)
+def simulate_history(world: World, controller: Controller, physics: str,
+                     fault: Fault | None = None, fault_seed: int = 0) -> dict[str, np.ndarray]:
+    """Run the episode (with an injected fault, if any) and keep what rendering needs."""
+    r = run_episode(world, controller, physics, fault=fault, fault_seed=fault_seed)
     return {"t": r.t, "robot_pos": r.robot_pos, "box_pos": r.box_pos, "box_quat": r.box_quat}
 
 
