@@ -170,16 +170,20 @@ def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
 
 def _parse_team(data: dict[str, Any]) -> TeamSpec:
     team_t = table(data, "team", "scenario")
-    check_keys(team_t, "[team]", {"initial", "target"}, set())
+    check_keys(team_t, "[team]", {"initial", "target"}, {"attach"})
     initial = points(team_t, "initial", "[team]")
     target = points(team_t, "target", "[team]")
+    attach = points(team_t, "attach", "[team]") if "attach" in team_t else None
     if initial.shape != target.shape:
         raise ScenarioError(f"[team]: initial has {initial.shape[0]} robots but target has "
                             f"{target.shape[0]}")
+    if attach is not None and attach.shape != initial.shape:
+        raise ScenarioError(f"[team]: initial has {initial.shape[0]} robots but attach has "
+                            f"{attach.shape[0]} points")
     if initial.shape[0] < 3:
         raise ScenarioError(f"[team]: {initial.shape[0]} robots cannot hold the object level "
                             "(it pivots about their line); a team needs at least 3")
-    return TeamSpec(initial=initial, target=target)
+    return TeamSpec(initial=initial, target=target, attach=attach)
 
 
 def _parse_limits(data: dict[str, Any]) -> LimitsSpec:

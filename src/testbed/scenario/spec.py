@@ -91,10 +91,19 @@ class TraversabilitySpec:
 
 @dataclass(frozen=True)
 class TeamSpec:
-    """Robots' start and target positions, one row per robot, in [m]."""
+    """Robots' start and target positions, one row per robot, in [m].
+
+    Attributes:
+        initial: (N, 2) start positions in the map frame.
+        target: (N, 2) target positions in the map frame.
+        attach: (N, 2) where each robot holds the object, in the object's frame (its centre,
+            x along its length), anywhere on its footprint; None: the robots are on the box's
+            vertices, matched to them (`testbed.sim.layout.build_layout`).
+    """
 
     initial: np.ndarray = field(repr=False)
     target: np.ndarray = field(repr=False)
+    attach: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_robots(self) -> int:

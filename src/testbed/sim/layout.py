@@ -34,11 +34,12 @@ class Layout:
     """Where each robot sits on the object, and the object's start and goal poses.
 
     Attributes:
-        offsets: (N, 2) robot positions in the object frame in [m] (the object's vertices).
+        offsets: (N, 2) robot positions in the object frame in [m] (the object's vertices,
+            or the scenario's attach points).
         start: Object pose at the start.
         goal: Object pose at the goal.
-        start_residual_m: Largest distance between a listed start and its vertex, in [m].
-        goal_residual_m: Largest distance between a listed target and its vertex, in [m].
+        start_residual_m: Largest distance between a listed start and its place, in [m].
+        goal_residual_m: Largest distance between a listed target and its place, in [m].
     """
 
     offsets: np.ndarray = field(repr=False)
@@ -73,7 +74,8 @@ def object_vertices(scenario: Scenario) -> np.ndarray:
 
 
 def build_layout(scenario: Scenario) -> Layout:
-    """Match the listed robot positions to the object's vertices.
+    """Match the listed robot positions to the object's vertices (or, with ``[team].attach``,
+    to those attach points, in order: `_attached_layout`).
 
     Every injective assignment of robots to vertices is tried; the one whose rigid fit to the
     start positions has the smallest residual wins, and must fit both the start and the target
@@ -83,6 +85,8 @@ def build_layout(scenario: Scenario) -> Layout:
         ScenarioError: If the robots are not on distinct vertices of the declared object, at
             the start or (in the same order) at the target.
     """
+    if scenario.team.attach is not None:
+        return _attached_layout(scenario)
     verts = object_vertices(scenario)
     initial, target = scenario.team.initial, scenario.team.target
     n = initial.shape[0]
@@ -105,3 +109,36 @@ def build_layout(scenario: Scenario) -> Layout:
         raise ScenarioError(f"[team].target: targets are not the vertices of the {size} m object "
                             f"in the robots' order (best fit is off by {goal_res:.3f} m)")
     return Layout(offsets, start, goal, res, goal_res)
+
+
+def _attached_layout(scenario: Scenario) -> Layout:
+    """The layout of robots at given attach points of the object, in the listed order.
+
+    Raises:
+        ScenarioError: If an attach point is off the object's footprint, two coincide, they
+            lie on one line, or the start or target positions are not a rigid placement of
+            them (to within 2 cm).
+    """
+    attach = np.asarray(scenario.team.attach, dtype=float)
+    half = np.array(scenario.object.size_m[:2]) / 2
+    size = "x".join(f"{v:g}" for v in scenario.object.size_m[:2])
+    off = np.flatnonzero((np.abs(attach) > half + 1e-9).any(axis=1))
+    if off.size:
+        raise ScenarioError(f"[team].attach: point {int(off[0]) + 1} "
+                            f"({attach[off[0], 0]:g}, {attach[off[0], 1]:g}) is off the {size} m "
+                            "object's footprint (its frame: centre at 0, 0)")
+    gaps = np.linalg.norm(attach[:, None] - attach[None], axis=-1)[np.triu_indices(len(attach), 1)]
+    if gaps.min() < 2 * VERTEX_TOL_M:
+        raise ScenarioError("[team].attach: two robots attach at the same point")
+    if np.linalg.matrix_rank(attach - attach.mean(axis=0), tol=VERTEX_TOL_M) < 2:
+        raise ScenarioError("[team].attach: the points lie on one line, so the object "
+                            "pivots about it; at least 3 must span its footprint")
+    start, res = _fit_pose(attach, scenario.team.initial)
+    if res > VERTEX_TOL_M:
+        raise ScenarioError(f"[team].initial: robots are not at their attach points of the "
+                            f"{size} m object (best fit is off by {res:.3f} m)")
+    goal, goal_res = _fit_pose(attach, scenario.team.target)
+    if goal_res > VERTEX_TOL_M:
+        raise ScenarioError(f"[team].target: targets are not the attach points of the {size} m "
+                            f"object in the robots' order (best fit is off by {goal_res:.3f} m)")
+    return Layout(attach, start, goal, res, goal_res)
