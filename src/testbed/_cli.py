@@ -168,15 +168,27 @@ def add_generator_options(p: argparse.ArgumentParser) -> None:
                    default=(), metavar="DEG",
                    help="turn the team by one of these between start and target (default: "
                         "each yaw drawn on its own)")
+    g.add_argument("--team", dest="gen_team", type=path_arg, default=None, metavar="SCENARIO",
+                   help="this scenario file's team: its box and its robots' places on it "
+                        "(default: four robots on the corners of a 2 m square)")
 
 
 def generator_spec(p: argparse.ArgumentParser, args: argparse.Namespace) -> GeneratorSpec:
     """The `GeneratorSpec` of options added by `add_generator_options`; a bad one is a usage
     error (one line, exit status 2)."""
+    team = {}
+    if args.gen_team is not None:
+        from testbed.scenario.generate import TeamShape
+        from testbed.sim.world import load_world
+
+        try:
+            team = TeamShape.of(load_world(args.gen_team)).__dict__
+        except TestbedError as exc:
+            p.error(f"--team: {exc}")
     try:
         return GeneratorSpec(**{name: getattr(args, f"gen_{name}") for name in _GENERATOR_HELP},
                              blocked=not args.gen_unblocked,
-                             turns_deg=tuple(args.gen_turns_deg))
+                             turns_deg=tuple(args.gen_turns_deg), **team)
     except ValueError as exc:
         p.error(f"generated maps: {exc}")
 

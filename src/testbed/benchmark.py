@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int_at_least(1), default=None)
     p.add_argument("--chunk", type=int_at_least(1), default=8, help="maps per lockstep batch")
     add_fault_options(p, seed=False)  # its draws come from --seed and each map's name
+    p.add_argument("--team", type=path_arg, default=None, metavar="SCENARIO",
+                   help="give the generated maps this scenario file's team: its box and its "
+                        "robots' places on it (e.g. scenarios/eight-robots.toml)")
     p.add_argument("--out", type=path_arg, required=True, help="output directory (a rerun "
                    "with the same settings resumes)")
     args = p.parse_args(argv)
@@ -72,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         for _, source in controllers:  # every file loads, before any episode
             as_guided(load_controller(source.removeprefix(GUIDED))[0], source.startswith(GUIDED))
         scenarios = tuple(str(s.resolve()) for s in args.scenario)
-        for s in scenarios:
+        team = None if args.team is None else str(args.team.resolve())
+        for s in (*scenarios, *([team] if team else [])):
             load_world(s)  # and every scenario builds
         if args.maps == 0 and not scenarios:
             raise TestbedError("nothing to run: --maps 0 and no --scenario")
@@ -80,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = BenchmarkSettings(maps=args.maps, seed=args.seed, scenarios=scenarios,
                                      controllers=tuple(controllers), physics=args.physics,
                                      chunk=args.chunk,
-                                     fault=None if args.fault is None else args.fault.label())
+                                     fault=None if args.fault is None else args.fault.label(),
+                                     team=team)
         bar = progress_bar(0, "maps")
 
         def progress(rows: list[dict], total: int) -> None:

@@ -9,7 +9,13 @@ import pytest
 
 from testbed import benchmark as benchmark_cli
 from testbed.errors import RunError
-from testbed.results.benchmark import BenchmarkSettings, read_rows, run_benchmark, wilson
+from testbed.results.benchmark import (
+    BenchmarkSettings,
+    plan_for,
+    read_rows,
+    run_benchmark,
+    wilson,
+)
 from testbed.training.executors import SerialExecutor
 
 from _support import one_line
@@ -159,3 +165,23 @@ def test_a_fault_runs_on_every_controller_and_is_recorded(small_run: Path, tmp_p
     with pytest.raises(RunError, match="other settings.*fault"):
         run_benchmark(BenchmarkSettings(**{**SMALL.__dict__, "fault": "delay=2"}), tmp_path,
                       SerialExecutor())
+
+
+def test_generated_maps_take_a_given_team(tmp_path: Path) -> None:
+    """--team: the generated maps carry that scenario's team (8 robots on a 4 x 2 m box)."""
+    from _support import SCENARIO_DIR
+
+    team = str(SCENARIO_DIR / "eight-robots.toml")
+    settings = BenchmarkSettings(**{**SMALL.__dict__, "maps": 1, "team": team})
+    run_benchmark(settings, tmp_path, SerialExecutor())
+    doc = json.loads((tmp_path / "benchmark.json").read_text())
+    assert doc["settings"]["team"] == team and "team of eight-robots.toml" in (
+        tmp_path / "summary.md").read_text()
+    from testbed.scenario.generate import TeamShape, generate, map_spec
+    from testbed.sim.world import load_world
+
+    world = generate(7, map_spec(7, 30.0, TeamShape.of(load_world(team)))).world
+    assert world.n_robots == 8 and world.scenario.object.size_m[:2] == (4.0, 2.0)
+    rows = [r for r in read_rows(tmp_path) if r["controller"] == "map"]
+    assert rows[0]["map"] == world.scenario.name
+    assert rows[0]["plan_length_m"] == pytest.approx(plan_for(world, headings=16).length_m)

@@ -116,4 +116,5 @@ def test_every_generator_field_has_an_option() -> None:
     p = argparse.ArgumentParser()
     add_generator_options(p)
     dests = {a.dest.removeprefix("gen_") for a in p._actions if a.dest.startswith("gen_")}
-    assert dests == {f.name for f in fields(GeneratorSpec)} - {"blocked"} | {"unblocked"}
+    assert dests == {f.name for f in fields(GeneratorSpec)} - {
+        "blocked", "object_size_m", "attach"} | {"unblocked", "team"}

@@ -58,6 +58,8 @@ class BenchmarkSettings:
         map_size_m: Side of the generated maps in [m] (their relief and distances scale).
         fault: An injected fault, ``KIND[=VALUE]`` (`testbed.episodes.faults`; its draws
             come from ``seed`` and each map's name), on every controller; None for none.
+        team: A scenario file whose box and robots' places the generated maps use (an
+            absolute path); None for the default four robots on a 2 m square.
     """
 
     maps: int = 100
@@ -70,6 +72,7 @@ class BenchmarkSettings:
     headings: int = 32
     map_size_m: float = 100.0
     fault: str | None = None
+    team: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """As settings.json holds it."""
@@ -124,12 +127,14 @@ class ChunkTask:
     def __call__(self, _: Any = None) -> list[dict[str, Any]]:  # noqa: ANN401
         """Build the chunk's worlds, plan, run every controller; one row per episode."""
         from testbed.control.files import load_controller
-        from testbed.scenario.generate import generate, map_spec
+        from testbed.scenario.generate import TeamShape, generate, map_spec
         from testbed.sim.world import load_world
 
         size = self.settings.map_size_m
-        worlds = [generate(v, map_spec(v, size)).world if kind == "seed" else load_world(v)
-                  for kind, v in self.items]
+        team = None if self.settings.team is None else TeamShape.of(load_world(
+            self.settings.team))
+        worlds = [generate(v, map_spec(v, size, team)).world if kind == "seed"
+                  else load_world(v) for kind, v in self.items]
         labels = [item_label(item) for item in self.items]
         t0 = time.perf_counter()
         plans = [plan_for(w, self.settings.spacing_m, self.settings.headings) for w in worlds]
@@ -231,6 +236,7 @@ def _check_settings(out: Path, settings: BenchmarkSettings) -> None:
         except (OSError, ValueError) as exc:
             raise RunError(f"{path}: corrupt benchmark settings ({exc})") from None
         saved.setdefault("fault", None)  # a run from before faults had none
+        saved.setdefault("team", None)  # nor teams
         if saved != settings.to_dict():
             differ = sorted(k for k in saved if saved.get(k) != settings.to_dict().get(k))
             raise RunError(f"{out}: holds a benchmark with other settings ({', '.join(differ)}"
@@ -340,7 +346,8 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
 
 
 def _summary(doc: dict[str, Any]) -> str:
-    fault = f", fault {doc['fault']}" if doc.get("fault") else ""
+    fault = (f", fault {doc['fault']}" if doc.get("fault") else "") + (
+        f", team of {Path(doc['settings']['team']).name}" if doc["settings"].get("team") else "")
     lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}{fault}), planner "
              f"plans found on {doc['plans_found']}", "",
              "| controller | success [95% CI] | collision | timeout | tilt over limit | "

@@ -41,9 +41,11 @@ class Generated:
     doc: dict[str, Any] = field(repr=False, compare=False)
 
 
-def _square(centre: np.ndarray, yaw: float) -> list[list[float]]:
-    """The default object's corners (robot order of the paper's tables) about a centre."""
-    pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(box_corners(ObjectSpec().size_m))
+def _placed(spec: GeneratorSpec, centre: np.ndarray, yaw: float) -> list[list[float]]:
+    """The robots about a centre: on the spec's attach points, or on its box's corners (in
+    the robot order of the paper's tables)."""
+    body = np.array(spec.attach) if spec.attach else box_corners(spec.object_size_m)
+    pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(body)
     return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
 
 
@@ -59,13 +61,18 @@ def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
     yaw_a, yaw_b = rng.uniform(0.0, math.pi / 2), rng.uniform(0.0, math.pi / 2)
     if spec.turns_deg:  # drawn after the rest, so that specs without turns draw as before
         yaw_b = yaw_a + math.radians(spec.turns_deg[int(rng.integers(len(spec.turns_deg)))])
-    return {
+    doc = {
         "name": name,
         "terrain": terrain,
         "traversability": dict(TraversabilitySpec().__dict__),  # the paper's L and 3 deg
-        "team": {"initial": _square(a, yaw_a), "target": _square(b, yaw_b)},
+        "team": {"initial": _placed(spec, a, yaw_a), "target": _placed(spec, b, yaw_b)},
         "limits": {**LimitsSpec().__dict__, "max_time_s": spec.max_time_s},
     }
+    if spec.attach:
+        doc["team"]["attach"] = [list(p) for p in spec.attach]
+    if spec.object_size_m != ObjectSpec().size_m:
+        doc["object"] = {"size_m": list(spec.object_size_m)}
+    return doc
 
 
 def generate(seed: int, spec: GeneratorSpec | None = None) -> Generated:
@@ -124,12 +131,35 @@ def varied_spec(seed: int, base: GeneratorSpec | None = None) -> GeneratorSpec:
                                turns_deg=TURNS_DEG)
 
 
-def map_spec(seed: int, size_m: float = 100.0) -> GeneratorSpec:
+def map_spec(seed: int, size_m: float = 100.0, team: TeamShape | None = None
+             ) -> GeneratorSpec:
     """The spec of the benchmark's and the training's map ``seed``: `varied_spec` on a map
     of ``size_m`` (margin 8% of the side, at least 2 m; start and target at least half the
-    side apart)."""
+    side apart), for the default team or ``team``."""
+    shape = team or TeamShape()
     return varied_spec(seed, GeneratorSpec(size_m=size_m, margin_m=max(2.0, 0.08 * size_m),
-                                           min_distance_m=0.5 * size_m))
+                                           min_distance_m=0.5 * size_m,
+                                           object_size_m=shape.object_size_m,
+                                           attach=shape.attach))
+
+
+@dataclass(frozen=True)
+class TeamShape:
+    """A team for generated maps: the box and where the robots hold it.
+
+    Attributes:
+        object_size_m: The box, (x, y, z) in [m].
+        attach: Each robot's place in the box's frame in [m] (empty: the box's vertices).
+    """
+
+    object_size_m: tuple[float, float, float] = (2.0, 2.0, 0.3)
+    attach: tuple[tuple[float, float], ...] = ()
+
+    @classmethod
+    def of(cls, world: World) -> TeamShape:
+        """The team of a scenario's world (its box and its robots' places on it)."""
+        return cls(tuple(float(v) for v in world.scenario.object.size_m),  # type: ignore[arg-type]
+                   tuple((float(x), float(y)) for x, y in world.layout.offsets))
 
 
 def write_training_maps(seeds: Sequence[int], out: Path, size_m: float = 100.0) -> list[Path]:

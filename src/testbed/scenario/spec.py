@@ -240,6 +240,8 @@ class GeneratorSpec:
         max_tries: Draws per scenario before giving up.
         turns_deg: If given, the target yaw is the start yaw turned by one of these, drawn
             uniformly (else it is drawn on its own, in [0, 90) deg).
+        object_size_m: The box the team carries, (x, y, z) in [m].
+        attach: Where each robot holds it, in its frame, in [m] (empty: its four vertices).
     """
 
     size_m: float = 100.0
@@ -254,9 +256,13 @@ class GeneratorSpec:
     max_time_s: float = 200.0
     max_tries: int = 100
     turns_deg: tuple[float, ...] = ()
+    object_size_m: tuple[float, float, float] = (2.0, 2.0, 0.3)
+    attach: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "turns_deg", tuple(float(v) for v in self.turns_deg))
+        object.__setattr__(self, "object_size_m", tuple(float(v) for v in self.object_size_m))
+        object.__setattr__(self, "attach", tuple((float(x), float(y)) for x, y in self.attach))
         if not all(math.isfinite(v) for v in self.turns_deg):
             raise ValueError(f"turns_deg must be finite, got {self.turns_deg}")
         for name, value in self.__dict__.items():
