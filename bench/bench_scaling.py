@@ -9,7 +9,8 @@ Run: ``python bench/bench_scaling.py [--robots 4 8 16 32] [--maps 100 300 1000]
   whole step and the bare ``mj_step`` calls (the recorded commands replayed into fresh MjData).
 * Map size: the four-robot team on fBm maps of the given sides at 0.5 m, and on an elevation
   file of ``--dem-cells`` cells (a ``.npy`` of fBm at 0.5 m): the one-off analysis (terrain,
-  traversability, the world and the clearance field), then one episode's control step.
+  traversability, the world and the clearance field), then one episode's control step (its
+  own clearance field's build, timed in the analysis, taken out).
 """
 
 from __future__ import annotations
@@ -65,11 +66,13 @@ def measure(sc, ctrl) -> dict:  # noqa: ANN001
     world.model  # noqa: B018 - compile, with the analysis
     from testbed.terrain.clearance import ClearanceField
 
-    ClearanceField([world.tmap])  # the sensing's one-off KD-tree
+    t1 = time.perf_counter()
+    ClearanceField([world.tmap])  # the sensing's one-off KD-tree (each episode builds its own)
+    field_s = time.perf_counter() - t1
     analysis = time.perf_counter() - t0
     t0 = time.perf_counter()
     (result,) = run_episodes([world], ctrl, "mujoco")
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t0 - field_s  # the steps, without that one-off build
     steps = len(result.t)
     bare = bare_step_time(world, result.commands)
     return {"cells": world.tmap.traversable.size, "analysis_s": analysis,
@@ -80,8 +83,8 @@ def measure(sc, ctrl) -> dict:  # noqa: ANN001
 def main() -> None:
     """Print two Markdown tables."""
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--robots", type=int, nargs="+", default=[4, 8, 16, 32])
-    p.add_argument("--maps", type=float, nargs="+", default=[100.0, 300.0, 1000.0])
+    p.add_argument("--robots", type=int, nargs="*", default=[4, 8, 16, 32])
+    p.add_argument("--maps", type=float, nargs="*", default=[100.0, 300.0, 1000.0])
     p.add_argument("--dem-cells", type=int, default=25_000_000, help="0: none")
     p.add_argument("--seconds", type=float, default=20.0, help="simulated time per episode")
     a = p.parse_args()
