@@ -131,7 +131,7 @@ class FaultInjector:
         self.onset_step = np.array([_onset_step(t, dt) for _, t in draws])
         self.noise = [np.random.default_rng([int(seed), zlib.crc32(s.encode()), 1])
                       for s in scenarios]
-        self.held: np.ndarray | None = None  # (B, 2) a stuck robot's command
+        self.held = np.zeros((len(scenarios), 2))  # (B, 2) a stuck robot's command
         self.past: deque[Observation] = deque(maxlen=int(fault.value) + 1 if
                                               fault.kind == "delay" else 1)
 
@@ -166,8 +166,6 @@ class FaultInjector:
         kind = self.fault.kind
         if kind not in ("dead-robot", "stuck-command"):
             return cmd
-        if self.held is None:
-            self.held = np.zeros((len(self.robot), 2))
         out = cmd.copy()
         hit = self.onset_step[rows] <= step
         robot = self.robot[rows]

@@ -7,13 +7,13 @@ pose is valid when every robot is more than the clearance from the nearest point
 obstacle cell and from the map's edge (`testbed.terrain.clearance`); a move between two
 lattice poses is valid when the poses at a quarter, half and three quarters of it are too,
 and it costs the exact sum of the robots' travel along those four pieces. With a soft margin,
-a move's cost also grows with how far its end poses reach into a band of that width beyond the
-clearance, so the plan keeps the band where the map allows and enters it only where it must.
+a move's cost also grows with how far its checked poses reach into a band of that width beyond
+the clearance, so the plan keeps the band where the map allows and enters it only where it must.
 `scipy.sparse.csgraph.dijkstra` finds the cheapest lattice path from the start pose to the
 goal pose (both joined to their nearest valid lattice poses), and a greedy pass then
 straightens it: from each kept pose, the farthest later one reachable by a straight,
 uniformly turning move that stays valid at fine samples, and comes no nearer the obstacles
-than the poses it replaces (up to the band), is kept next. The search is
+than the moves it replaces (up to the band), is kept next. The search is
 deterministic (no random sampling), and the result is a polyline of team poses whose robots'
 paths are feasible for the rigid team at the given clearance.
 """
@@ -212,14 +212,16 @@ class LatticePlanner:
         cc0, rr0 = nodes[:, 0] * per, nodes[:, 1] * per
         self._valid = clear(cc0, rr0, nodes[:, 2] * _PIECES)
         src = np.flatnonzero(self._valid)
-        def depth_at(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
-            """The soft band's depth at raster centre (cc, rr) and fine heading fh."""
+
+        def lowest_at(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
+            """The nearest robot's clearance bound at raster centre (cc, rr) and fine heading
+            fh (above the clearance exactly where `clear` holds)."""
             lin = (rr * width + cc)[:, None] + arm_lin[fh]
-            return self._depth(np.take(flat_safe, lin).min(axis=1))
+            return np.take(flat_safe, lin).min(axis=1)
 
         depth = np.zeros(len(nodes))
         if self.soft_m > 0:
-            depth[src] = depth_at(cc0[src], rr0[src], nodes[src, 2] * _PIECES)
+            depth[src] = self._depth(lowest_at(cc0[src], rr0[src], nodes[src, 2] * _PIECES))
         self._node_depth = depth
         rows, cols, costs = [], [], []
         k = np.arange(_PIECES + 1)
@@ -243,9 +245,12 @@ class LatticePlanner:
                 step_c, step_r = divmod(j * dx * per, _PIECES), divmod(j * dy * per, _PIECES)
                 assert step_c[1] == 0 and step_r[1] == 0  # whole raster points
                 cc, rr = cc0[ia] + step_c[0], rr0[ia] + step_r[0]
-                valid &= clear(cc, rr, fh[h, j])
-                if self.soft_m > 0:
-                    deep += depth_at(cc, rr, fh[h, j])
+                if self.soft_m > 0:  # one look-up gives both the check and the depth
+                    low = lowest_at(cc, rr, fh[h, j])
+                    valid &= low > self.clearance_m
+                    deep += self._depth(low)
+                else:
+                    valid &= clear(cc, rr, fh[h, j])
             ia, ib = ia[valid], ib[valid]
             rows.append(ia)
             cols.append(ib)
