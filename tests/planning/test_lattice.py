@@ -94,3 +94,42 @@ def test_a_soft_margin_is_kept_where_the_map_allows_and_given_up_where_it_must()
                             soft_m=0.5).plan(start, goal)
     assert narrow is not None and 1.2 < narrow.min_clearance_m < 1.5
     np.testing.assert_allclose(narrow.robot_paths[-1], goal.apply(SQUARE), atol=1e-12)
+
+
+@pytest.mark.parametrize("soft_m", [0.0, 0.5])
+def test_every_lattice_move_is_in_the_graph_as_a_move_checked_one_at_a_time(soft_m) -> None:
+    """The graph (built in bulk, each move and its reverse checked once) against a plain
+    reference: every move from every valid node, interpolated, checked at its quarters with
+    `valid` and costed by `moves.move` (times the band's cost), one move at a time. The team
+    is lopsided, so that a move and its reverse travel differently."""
+    from testbed.planning.lattice import _MOVES, _PIECES
+    from testbed.planning.moves import move
+
+    trav = _wall(10)
+    trav[8:14, 8:12] = False  # a block, so that turning moves are cut too
+    team = np.array([[-1.0, 1.0], [1.6, 1.2], [1.0, -1.0], [-1.0, -0.4]])
+    planner = LatticePlanner(_tmap(trav), team, 1.0, spacing_m=1.0, headings=8, soft_m=soft_m)
+    graph = planner.graph().tocoo()
+    got = {(int(i), int(j)): c for i, j, c in zip(graph.row, graph.col, graph.data, strict=True)}
+    nodes = planner._nodes()
+    want = {}
+    for dx, dy, dh in _MOVES:
+        b = nodes + np.array([dx, dy, dh])
+        inside = (b[:, 0] >= 0) & (b[:, 0] < planner.nx) & (b[:, 1] >= 0) & (b[:, 1] < planner.ny)
+        a, b = nodes[inside], b[inside]
+        pa, pb = planner._pose(a), planner._pose(b)  # b's yaw unwrapped: a's plus the turn
+        cost, ok = move(pa, pb, team, planner.valid, _PIECES)
+        ends = planner.valid(pa) & planner.valid(pb)
+        t = np.linspace(0.0, 1.0, _PIECES + 1)[:, None, None]
+        depth = planner._depth(planner.lowest(pa[None] + t * (pb - pa)[None])).mean(axis=0)
+        cost = cost * (1.0 + planner.soft_weight * depth)
+        b[:, 2] %= planner.headings
+        keep = ok & ends
+        for i, j, c in zip(planner._flat(a)[keep], planner._flat(b)[keep], cost[keep],
+                           strict=True):
+            want[int(i), int(j)] = c
+    assert len(want) > 10_000
+    assert got.keys() == want.keys()
+    np.testing.assert_allclose([got[k] for k in want], list(want.values()), rtol=1e-12)
+    if soft_m:
+        assert max(want.values()) > 2 * min(want.values())  # the band's cost is in play

@@ -200,24 +200,28 @@ class LatticePlanner:
         flat_safe = flat_safe.ravel()
         arm_r = np.rint((arm[..., 1] - f.y0) / f.h).astype(np.intp) + 1 + pad  # (fine, N)
         arm_c = np.rint((arm[..., 0] - f.x0) / f.h).astype(np.intp) + 1 + pad
-        arm_lin = arm_r * width + arm_c  # (fine, N): a robot's offset in the flat mask
+        # (N, fine): a robot's offset in the flat mask; robots lead, so that the reductions
+        # over them below are elementwise over long rows
+        arm_lin = np.ascontiguousarray((arm_r * width + arm_c).T)
 
         def clear(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
             """Whether every robot keeps the clearance, at raster centre (cc, rr) and fine
             heading fh (arrays of one shape)."""
-            lin = (rr * width + cc)[:, None] + arm_lin[fh]
-            return np.take(flat_mask, lin).all(axis=1)
+            lin = (rr * width + cc)[None, :] + arm_lin[:, fh]
+            return np.take(flat_mask, lin).all(axis=0)
 
         nodes = self._nodes()
         cc0, rr0 = nodes[:, 0] * per, nodes[:, 1] * per
         self._valid = clear(cc0, rr0, nodes[:, 2] * _PIECES)
         src = np.flatnonzero(self._valid)
+        # grouped by heading, so that each robot's look-ups below walk the raster in order
+        src = src[np.argsort(nodes[src, 2], kind="stable")]
 
         def lowest_at(cc: np.ndarray, rr: np.ndarray, fh: np.ndarray) -> np.ndarray:
             """The nearest robot's clearance bound at raster centre (cc, rr) and fine heading
             fh (above the clearance exactly where `clear` holds)."""
-            lin = (rr * width + cc)[:, None] + arm_lin[fh]
-            return np.take(flat_safe, lin).min(axis=1)
+            lin = (rr * width + cc)[None, :] + arm_lin[:, fh]
+            return np.take(flat_safe, lin).min(axis=0)
 
         depth = np.zeros(len(nodes))
         if self.soft_m > 0:
@@ -225,8 +229,17 @@ class LatticePlanner:
         self._node_depth = depth
         rows, cols, costs = [], [], []
         k = np.arange(_PIECES + 1)
-        for dx, dy, dh in _MOVES:
-            a = nodes[src]
+
+        def travel(dx: int, dy: int, dh: int) -> tuple[np.ndarray, np.ndarray]:
+            """(h_n,) a move's exact travel from each heading, and (h_n, P + 1) the fine
+            headings of its checked poses."""
+            fh = (np.arange(h_n)[:, None] * _PIECES + k[None, :] * dh) % fine
+            steps = np.array([dx, dy]) * self.spacing / _PIECES + arm[fh[:, 1:]] - arm[fh[:, :-1]]
+            return np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(1, 2)), fh
+
+        a = nodes[src]
+        # a move and its reverse check the same poses, so each pair is checked once
+        for dx, dy, dh in (m for m in _MOVES if m > tuple(-v for v in m)):
             bc, br = a[:, 0] + dx, a[:, 1] + dy
             inside = (bc >= 0) & (bc < self.nx) & (br >= 0) & (br < self.ny)
             ia = src[inside]
@@ -234,13 +247,11 @@ class LatticePlanner:
             ib = self._flat(b)
             ok = self._valid[ib]
             ia, ib = ia[ok], ib[ok]
-            delta = np.array([dx, dy]) * self.spacing
-            fh = (np.arange(h_n)[:, None] * _PIECES + k[None, :] * dh) % fine  # (h_n, P + 1)
-            steps = delta / _PIECES + arm[fh[:, 1:]] - arm[fh[:, :-1]]  # (h_n, P, N, 2)
-            cost_h = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=(1, 2))
+            forward, fh = travel(dx, dy, dh)
+            backward, _ = travel(-dx, -dy, -dh)
             h = nodes[ia, 2]
             valid = np.ones(len(ia), dtype=bool)
-            deep = depth[ia] + depth[ib]  # the band's depth summed over the checked poses
+            quarters = []  # the band's depth at the checked poses between the ends
             for j in range(1, _PIECES):
                 step_c, step_r = divmod(j * dx * per, _PIECES), divmod(j * dy * per, _PIECES)
                 assert step_c[1] == 0 and step_r[1] == 0  # whole raster points
@@ -248,14 +259,20 @@ class LatticePlanner:
                 if self.soft_m > 0:  # one look-up gives both the check and the depth
                     low = lowest_at(cc, rr, fh[h, j])
                     valid &= low > self.clearance_m
-                    deep += self._depth(low)
+                    quarters.append(self._depth(low))
                 else:
                     valid &= clear(cc, rr, fh[h, j])
             ia, ib = ia[valid], ib[valid]
-            rows.append(ia)
-            cols.append(ib)
-            costs.append(cost_h[h[valid]]
-                         * (1.0 + self.soft_weight * deep[valid] / (_PIECES + 1)))
+            quarters = [q[valid] for q in quarters]
+            for i0, i1, table, order in ((ia, ib, forward, quarters),
+                                         (ib, ia, backward, quarters[::-1])):
+                deep = depth[i0] + depth[i1]  # the band's depth summed over the checked poses
+                for q in order:  # from the move's start, as a sum in travel order
+                    deep = deep + q
+                rows.append(i0)
+                cols.append(i1)
+                costs.append(table[nodes[i0, 2]]
+                             * (1.0 + self.soft_weight * deep / (_PIECES + 1)))
         n = self.nx * self.ny * h_n
         self._graph = sparse.csr_matrix(
             (np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
