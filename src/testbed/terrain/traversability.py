@@ -65,37 +65,69 @@ def _box(arr: np.ndarray, size: int, axis: int) -> np.ndarray:
     return ndimage.uniform_filter1d(arr, size, axis=axis, mode="constant", cval=0.0) * size
 
 
+def _row_sums(arr: np.ndarray, half: int) -> np.ndarray:
+    """Sums over the ``2 half + 1`` rows about every row that has them all: (rows - 2 half,
+    columns). Whole rows are contiguous, so this is a few fast passes where a filter along
+    the rows would stride."""
+    m = len(arr) - 2 * half
+    out = arr[:m].copy()
+    for k in range(1, 2 * half + 1):
+        out += arr[k:k + m]
+    return out
+
+
+def _row_moments(arr: np.ndarray, half: int) -> np.ndarray:
+    """`_row_sums` weighted by the row offsets -half..half: the sum of k (a[+k] - a[-k])."""
+    m = len(arr) - 2 * half
+    out = np.zeros((m, arr.shape[1]))
+    for k in range(1, half + 1):
+        diff = arr[half + k:half + k + m] - arr[half - k:half - k + m]
+        if k > 1:
+            diff *= k
+        out += diff
+    return out
+
+
 def _closed_form_block(z: np.ndarray, half: int, d: float) -> np.ndarray:
-    """Slope in [deg] of every full patch of a block of rows, by the closed form."""
+    """Slope in [deg] of the rows of a block that have a full patch (all but ``half`` rows
+    at each end, the block's halo); columns within ``half`` of the sides are not full
+    patches (callers overwrite them)."""
     size = 2 * half + 1
-    ny, nx = z.shape
-    cols = np.arange(nx, dtype=float)[None, :]
-    rows = np.arange(ny, dtype=float)[:, None]
+    offsets = np.arange(-half, half + 1, dtype=float)  # a patch's offsets [cells]
     bx = _box(z, size, 1)
-    sz = _box(bx, size, 0)
-    # sum of (offset * z) = box(index * z) - index * box(z), along x and along y
-    sxz = _box(_box(z * cols, size, 1) - cols * bx, size, 0)
-    syz = _box(bx * rows, size, 0) - rows * sz
-    szz = _box(_box(z * z, size, 1), size, 0) - sz * sz / (size * size)
-    a = size * np.sum(np.arange(-half, half + 1, dtype=float) ** 2)  # sum of offset^2 [cells^2]
-    g = np.sqrt(sxz * sxz + syz * syz) * (2.0 / d)
-    return np.arctan2(g, a - szz / (d * d)) * (90.0 / np.pi)
+    sz = _row_sums(bx, half)
+    # sums of (offset * z) along x and along y
+    sxz = _row_sums(ndimage.correlate1d(z, offsets, axis=1, mode="constant", cval=0.0), half)
+    syz = _row_moments(bx, half)
+    szz = _row_sums(_box(z * z, size, 1), half)
+    szz -= sz * sz / (size * size)
+    a = size * np.sum(offsets ** 2)  # sum of offset^2 [cells^2]
+    sxz *= sxz
+    syz *= syz
+    sxz += syz
+    g = np.sqrt(sxz, out=sxz)
+    g *= 2.0 / d
+    szz *= -1.0 / (d * d)
+    szz += a
+    np.arctan2(g, szz, out=g)
+    g *= 90.0 / np.pi  # half the angle, in degrees
+    return g
 
 
 def _closed_form(z: np.ndarray, half: int, d: float) -> np.ndarray:
     """Closed-form slope in [deg] of the whole map, in cache-sized blocks of rows.
 
-    Border cells get values from zero-padded sums; callers overwrite them.
+    Cells within ``half`` of the map's sides are not full patches: their values are
+    meaningless, and callers overwrite them.
     """
     ny, _ = z.shape
-    out = np.empty(z.shape)
+    out = np.zeros(z.shape)
 
     def block(r0: int) -> None:
-        r1 = min(ny, r0 + _BLOCK_ROWS)
-        lo, hi = max(0, r0 - half), min(ny, r1 + half)
-        out[r0:r1] = _closed_form_block(z[lo:hi], half, d)[r0 - lo:r1 - lo]
+        r1 = min(ny - half, r0 + _BLOCK_ROWS)
+        out[r0:r1] = _closed_form_block(z[r0 - half:r1 + half], half, d)
 
-    starts = range(0, ny, _BLOCK_ROWS)
+    starts = range(half, ny - half, _BLOCK_ROWS)
     workers = min(len(starts), os.cpu_count() or 1)
     if workers > 1:  # NumPy and scipy.ndimage release the GIL: blocks run in parallel
         with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -110,7 +142,9 @@ def _patch_slopes(z: np.ndarray, valid: np.ndarray, cells: tuple[np.ndarray, np.
                   half: int, dx: float, dy: float) -> np.ndarray:
     """Slope in [rad] at the given cells from their valid patch points, by batched eigh.
 
-    NaN where the valid points do not span a plane.
+    The scatter matrix comes from the patch's moment sums about its centre cell (a shift
+    leaves it unchanged and keeps the sums small). NaN where the valid points do not span a
+    plane.
     """
     ny, nx = z.shape
     off = np.arange(-half, half + 1)
@@ -118,14 +152,20 @@ def _patch_slopes(z: np.ndarray, valid: np.ndarray, cells: tuple[np.ndarray, np.
     rr = cells[0][:, None] + oy[None, :]
     cc = cells[1][:, None] + ox[None, :]
     inside = (rr >= 0) & (rr < ny) & (cc >= 0) & (cc < nx)
-    rr_c, cc_c = np.clip(rr, 0, ny - 1), np.clip(cc, 0, nx - 1)
-    w = (inside & valid[rr_c, cc_c]).astype(float)
-    px, py, pz = ox[None, :] * dx * w, oy[None, :] * dy * w, np.where(w > 0, z[rr_c, cc_c], 0.0)
+    flat = np.where(inside, rr * nx + cc, 0)
+    w = (inside & valid.ravel()[flat]).astype(float)
+    pz = w * (z.ravel()[flat] - z[cells][:, None])  # heights about the centre cell's
+    x, y = ox * dx, oy * dy
     n = w.sum(axis=1)
-    safe_n = np.maximum(n, 1.0)[:, None]
-    pts = np.stack([px, py, pz], axis=-1)
-    centred = (pts - (pts.sum(axis=1, keepdims=True) / safe_n[:, :, None])) * w[:, :, None]
-    q = np.einsum("kni,knj->kij", centred, centred)
+    inv = 1.0 / np.maximum(n, 1.0)
+    sx, sy, sz = w @ x, w @ y, pz.sum(axis=1)
+    q = np.empty((len(n), 3, 3))
+    q[:, 0, 0] = w @ (x * x) - sx * sx * inv
+    q[:, 1, 1] = w @ (y * y) - sy * sy * inv
+    q[:, 2, 2] = (pz * pz).sum(axis=1) - sz * sz * inv
+    q[:, 0, 1] = q[:, 1, 0] = w @ (x * y) - sx * sy * inv
+    q[:, 0, 2] = q[:, 2, 0] = pz @ x - sx * sz * inv
+    q[:, 1, 2] = q[:, 2, 1] = pz @ y - sy * sz * inv
     det_xy = q[:, 0, 0] * q[:, 1, 1] - q[:, 0, 1] ** 2
     ok = (n >= 3) & (det_xy > _DEGENERATE * np.maximum(q[:, 0, 0] * q[:, 1, 1], 1e-300))
     out = np.full(n.shape, np.nan)
@@ -134,6 +174,16 @@ def _patch_slopes(z: np.ndarray, valid: np.ndarray, cells: tuple[np.ndarray, np.
         normal = vecs[:, :, 0]  # eigenvalues ascend: column 0 is the smallest
         out[ok] = np.arccos(np.clip(np.abs(normal[:, 2]), 0.0, 1.0))
     return out
+
+
+def _border(ny: int, nx: int, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, columns) of the cells within ``half`` of the map's sides."""
+    top = np.r_[0:half, ny - half:ny]
+    side = np.r_[0:half, nx - half:nx]
+    mid = np.arange(half, ny - half)
+    rows = np.concatenate([np.repeat(top, nx), np.repeat(mid, len(side))])
+    cols = np.concatenate([np.tile(np.arange(nx), len(top)), np.tile(side, len(mid))])
+    return rows, cols
 
 
 def slope_map(elevation: ElevationMap, patch_half_width: int = 2) -> np.ndarray:
@@ -156,13 +206,15 @@ def slope_map(elevation: ElevationMap, patch_half_width: int = 2) -> np.ndarray:
     square = abs(elevation.dx - elevation.dy) <= 1e-12 * max(elevation.dx, elevation.dy)
     if square and ny > 2 * half and nx > 2 * half:
         slope = _closed_form(z, half, elevation.dx)
-        full = np.zeros(z.shape, dtype=bool)
-        full[half:ny - half, half:nx - half] = True
-        if not all_valid:
+        if all_valid:
+            rest = _border(ny, nx, half)
+        else:
+            full = np.zeros(z.shape, dtype=bool)
+            full[half:ny - half, half:nx - half] = True
             size = 2 * half + 1
             n_valid = _box(_box(valid.astype(float), size, 1), size, 0)
             full &= n_valid > size * size - 0.5
-        rest = np.nonzero(~full)
+            rest = np.nonzero(~full)
     else:
         slope = np.full(z.shape, np.nan)
         rest = np.nonzero(np.ones(z.shape, dtype=bool))
