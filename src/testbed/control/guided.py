@@ -145,7 +145,7 @@ class GuidedGFS:
         gap = np.hypot(pts[..., 0] - pos[..., None, 0], pts[..., 1] - pos[..., None, 1])
         gap = np.where(along <= start + _WINDOW_M, gap, np.inf)
         j = gap.argmin(axis=-1)
-        near = np.take_along_axis(gap, j[..., None], axis=-1)[..., 0]
+        near = gap.min(axis=-1)
         place = at + j
         r, i = np.nonzero(near > self.relocate_m)
         if r.size:  # lost robots find their place on the whole path (not beyond its end)

@@ -123,13 +123,11 @@ class ClearanceField:
         x, y = xy[..., 0], xy[..., 1]
         gaps = np.stack([x - ext[..., 0], ext[..., 1] - x, y - ext[..., 2], ext[..., 3] - y],
                         axis=-1)  # (B, N, 4)
-        side = gaps.argmin(axis=-1)
-        dist = np.take_along_axis(gaps, side[..., None], axis=-1)[..., 0]
+        side = gaps.argmin(axis=-1)  # 0, 1: the x = x0, x1 sides; 2, 3: y = y0, y1
+        dist = gaps.min(axis=-1)
         pos = np.array(xy, dtype=float, copy=True)
-        np.copyto(pos[..., 0], np.take_along_axis(ext, side[..., None] & 1, axis=-1)[..., 0],
-                  where=side < 2)
-        np.copyto(pos[..., 1], np.take_along_axis(ext, 2 + (side[..., None] & 1), axis=-1)[
-            ..., 0], where=side >= 2)
+        np.copyto(pos[..., 0], np.where(side == 0, ext[..., 0], ext[..., 1]), where=side < 2)
+        np.copyto(pos[..., 1], np.where(side == 2, ext[..., 2], ext[..., 3]), where=side >= 2)
         off = dist <= 0.0  # off the map (or on its edge): the point itself
         if off.any():
             pos[off] = xy[off]
@@ -184,5 +182,5 @@ class ClearanceField:
         np.maximum(gap, 0.0, out=gap)
         d = np.hypot(gap[..., 0], gap[..., 1])
         d[self._owner[idx] != slot[:, None]] = np.inf
-        j = d.argmin(axis=1)[:, None]
-        return (np.take_along_axis(d, j, axis=1)[:, 0], np.take_along_axis(idx, j, axis=1)[:, 0])
+        j = d.argmin(axis=1)
+        return d.min(axis=1), idx[np.arange(len(idx)), j]
