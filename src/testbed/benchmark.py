@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from testbed._cli import (
@@ -48,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--team", type=path_arg, default=None, metavar="SCENARIO",
                    help="give the generated maps this scenario file's team: its box and its "
                         "robots' places on it (e.g. scenarios/eight-robots.toml)")
+    p.add_argument("--plan-cache", type=path_arg, default=None, metavar="DIR",
+                   help="keep plans in DIR and reuse them in later runs on the same maps and "
+                        "tasks (the results are the same; testbed.planning.store)")
     p.add_argument("--out", type=path_arg, required=True, help="output directory (a rerun "
                    "with the same settings resumes)")
     args = p.parse_args(argv)
@@ -81,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.maps == 0 and not scenarios:
             raise TestbedError("nothing to run: --maps 0 and no --scenario")
         prepare_out_dir(args.out)
+        if args.plan_cache is not None:  # workers inherit it
+            from testbed.planning import store
+
+            os.environ[store.ENV] = str(args.plan_cache.resolve())
         settings = BenchmarkSettings(maps=args.maps, seed=args.seed, scenarios=scenarios,
                                      controllers=tuple(controllers), physics=args.physics,
                                      chunk=args.chunk,

@@ -185,3 +185,35 @@ def test_generated_maps_take_a_given_team(tmp_path: Path) -> None:
     rows = [r for r in read_rows(tmp_path) if r["controller"] == "map"]
     assert rows[0]["map"] == world.scenario.name
     assert rows[0]["plan_length_m"] == pytest.approx(plan_for(world, headings=16).length_m)
+
+
+def test_a_plan_cache_gives_the_same_results_and_plans_once(
+        tmp_path: Path, write_scenario, flat_doc, monkeypatch) -> None:  # noqa: ANN001
+    """``--plan-cache DIR``: a second run reads its plans from DIR and writes the same rows."""
+    import numpy as np
+
+    from testbed.control.files import reactive_controller_path
+    from testbed.planning import guide, store
+    from testbed.planning.lattice import LatticePlanner
+
+    elev = np.zeros((61, 61))
+    elev[:45, 29:32] = 3.0
+    np.save(tmp_path / "wall.npy", elev)
+    flat_doc["terrain"] = {"source": "file", "path": "wall.npy", "resolution_m": 0.5}
+    scenario = write_scenario(flat_doc, "wall.toml")
+    monkeypatch.setenv(store.ENV, "")  # main sets it for its workers; restored afterwards
+    planned = []
+    plan = LatticePlanner.plan
+    monkeypatch.setattr(LatticePlanner, "plan", lambda *a: planned.append(1) or plan(*a))
+    argv = ["--maps", "0", "--scenario", str(scenario), "--physics", "kinematic",
+            "--controller", f"g=guided:{reactive_controller_path()}",
+            "--plan-cache", str(tmp_path / "plans")]
+    rows = []
+    for out in ("a", "b"):
+        guide._PLANS.clear()
+        assert benchmark_cli.main([*argv, "--out", str(tmp_path / out)]) == 0
+        rows.append({r["controller"]: {k: v for k, v in r.items() if not k.endswith("wall_s")}
+                     for r in read_rows(tmp_path / out)})
+    assert rows[0] == rows[1] and set(rows[0]) == {"g", "planner", "map"}
+    assert len(list((tmp_path / "plans").glob("*.npz"))) == 1
+    assert len(planned) == 3  # the yardstick (not stored) in each run, the guided plan once

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from testbed.errors import finite_number
+from testbed.planning import store
 from testbed.planning.lattice import LatticePlanner, Plan
 
 if TYPE_CHECKING:
@@ -86,17 +87,31 @@ _PLANS: dict[tuple[int, Guidance], tuple[weakref.ref, Plan | None]] = {}
 def guide_plan(world: World, guidance: Guidance) -> Plan | None:
     """The plan a guided team follows on a world (see the module docstring), or None.
 
-    Computed once per world and guidance in a process.
+    Computed once per world and guidance in a process, and kept across processes in the
+    plan store if one is set (`testbed.planning.store`).
     """
     key = (id(world), guidance)
     hit = _PLANS.get(key)
     if hit is not None and hit[0]() is world:
         return hit[1]
-    planner = LatticePlanner(world.tmap, world.layout.offsets,
-                             world.scenario.limits.collision_threshold_m, guidance.spacing_m,
-                             guidance.headings, soft_m=guidance.margin_m,
-                             soft_weight=guidance.margin_weight)
-    plan = planner.plan(world.layout.start, world.layout.goal)
+    clearance = world.scenario.limits.collision_threshold_m
+    where = store.folder()
+    found, plan = False, None
+    if where is not None:
+        start, goal = world.layout.start, world.layout.goal
+        tmap = world.tmap
+        key = store.plan_key(tmap.traversable, (tmap.dx, tmap.dy), world.layout.offsets,
+                             np.array([[start.x, start.y, start.yaw], [goal.x, goal.y, goal.yaw]]),
+                             (clearance, guidance.spacing_m, guidance.headings,
+                              guidance.margin_m, guidance.margin_weight))
+        found, plan = store.load(where, key)
+    if not found:
+        planner = LatticePlanner(world.tmap, world.layout.offsets, clearance,
+                                 guidance.spacing_m, guidance.headings,
+                                 soft_m=guidance.margin_m, soft_weight=guidance.margin_weight)
+        plan = planner.plan(world.layout.start, world.layout.goal)
+        if where is not None:
+            store.save(where, key, plan)
     for k in [k for k, (ref, _) in _PLANS.items() if ref() is None]:
         del _PLANS[k]  # forget worlds that are gone
     _PLANS[key] = (weakref.ref(world), plan)
