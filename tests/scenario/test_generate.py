@@ -117,4 +117,4 @@ def test_every_generator_field_has_an_option() -> None:
     add_generator_options(p)
     dests = {a.dest.removeprefix("gen_") for a in p._actions if a.dest.startswith("gen_")}
     assert dests == {f.name for f in fields(GeneratorSpec)} - {
-        "blocked", "object_size_m", "attach"} | {"unblocked", "team"}
+        "blocked", "object_size_m", "attach", "object_vertices"} | {"unblocked", "team"}

@@ -44,7 +44,8 @@ class Generated:
 def _placed(spec: GeneratorSpec, centre: np.ndarray, yaw: float) -> list[list[float]]:
     """The robots about a centre: on the spec's attach points, or on its box's corners (in
     the robot order of the paper's tables)."""
-    body = np.array(spec.attach) if spec.attach else box_corners(spec.object_size_m)
+    body = np.array(spec.attach or spec.object_vertices) if (
+        spec.attach or spec.object_vertices) else box_corners(spec.object_size_m)
     pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(body)
     return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
 
@@ -70,7 +71,10 @@ def _draw(rng: np.random.Generator, spec: GeneratorSpec, name: str) -> dict:
     }
     if spec.attach:
         doc["team"]["attach"] = [list(p) for p in spec.attach]
-    if spec.object_size_m != ObjectSpec().size_m:
+    if spec.object_vertices:
+        doc["object"] = {"vertices": [list(p) for p in spec.object_vertices],
+                         "height_m": spec.object_size_m[2]}
+    elif spec.object_size_m != ObjectSpec().size_m:
         doc["object"] = {"size_m": list(spec.object_size_m)}
     return doc
 
@@ -140,7 +144,8 @@ def map_spec(seed: int, size_m: float = 100.0, team: TeamShape | None = None
     return varied_spec(seed, GeneratorSpec(size_m=size_m, margin_m=max(2.0, 0.08 * size_m),
                                            min_distance_m=0.5 * size_m,
                                            object_size_m=shape.object_size_m,
-                                           attach=shape.attach))
+                                           attach=shape.attach,
+                                           object_vertices=shape.object_vertices))
 
 
 @dataclass(frozen=True)
@@ -148,18 +153,22 @@ class TeamShape:
     """A team for generated maps: the box and where the robots hold it.
 
     Attributes:
-        object_size_m: The box, (x, y, z) in [m].
+        object_size_m: The box, (x, y, z) in [m] (a prism's extent and height).
         attach: Each robot's place in the box's frame in [m] (empty: the box's vertices).
+        object_vertices: A prism's footprint instead of the box (`ObjectSpec.vertices`).
     """
 
     object_size_m: tuple[float, float, float] = (2.0, 2.0, 0.3)
     attach: tuple[tuple[float, float], ...] = ()
+    object_vertices: tuple[tuple[float, float], ...] = ()
 
     @classmethod
     def of(cls, world: World) -> TeamShape:
-        """The team of a scenario's world (its box and its robots' places on it)."""
-        return cls(tuple(float(v) for v in world.scenario.object.size_m),  # type: ignore[arg-type]
-                   tuple((float(x), float(y)) for x, y in world.layout.offsets))
+        """The team of a scenario's world (its object and its robots' places on it)."""
+        obj = world.scenario.object
+        return cls(tuple(float(v) for v in obj.size_m),  # type: ignore[arg-type]
+                   tuple((float(x), float(y)) for x, y in world.layout.offsets),
+                   obj.vertices)
 
 
 def write_training_maps(seeds: Sequence[int], out: Path, size_m: float = 100.0) -> list[Path]:

@@ -132,17 +132,21 @@ class LimitsSpec:
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """The transported box.
+    """The transported object: a box, or a prism on a convex polygon.
 
     Attributes:
         size_m: (length x, width y, height z) of the box in [m]; robots sit at its plan corners.
-        mass_kg: Mass of the box in [kg].
-        clearance_m: Height of the box's underside above the robots' contact points in [m].
+            For a prism: its footprint's extent along x and y, and its height.
+        mass_kg: Mass of the object in [kg].
+        clearance_m: Height of the object's underside above the robots' contact points in [m].
+        vertices: A prism's footprint, its convex polygon's vertices counter-clockwise in the
+            object's frame in [m] (empty: the box of ``size_m``, centred on the frame).
     """
 
     size_m: tuple[float, float, float] = (2.0, 2.0, 0.3)
     mass_kg: float = 20.0
     clearance_m: float = 0.5
+    vertices: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -240,8 +244,10 @@ class GeneratorSpec:
         max_tries: Draws per scenario before giving up.
         turns_deg: If given, the target yaw is the start yaw turned by one of these, drawn
             uniformly (else it is drawn on its own, in [0, 90) deg).
-        object_size_m: The box the team carries, (x, y, z) in [m].
+        object_size_m: The box the team carries, (x, y, z) in [m] (a prism's extent and
+            height).
         attach: Where each robot holds it, in its frame, in [m] (empty: its four vertices).
+        object_vertices: A prism's footprint instead of the box (`ObjectSpec.vertices`).
     """
 
     size_m: float = 100.0
@@ -258,9 +264,12 @@ class GeneratorSpec:
     turns_deg: tuple[float, ...] = ()
     object_size_m: tuple[float, float, float] = (2.0, 2.0, 0.3)
     attach: tuple[tuple[float, float], ...] = ()
+    object_vertices: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "turns_deg", tuple(float(v) for v in self.turns_deg))
+        object.__setattr__(self, "object_vertices",
+                           tuple((float(x), float(y)) for x, y in self.object_vertices))
         object.__setattr__(self, "object_size_m", tuple(float(v) for v in self.object_size_m))
         object.__setattr__(self, "attach", tuple((float(x), float(y)) for x, y in self.attach))
         if not all(math.isfinite(v) for v in self.turns_deg):

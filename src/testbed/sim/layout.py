@@ -12,6 +12,7 @@ from testbed.errors import ScenarioError
 from testbed.scenario.spec import Scenario
 
 VERTEX_TOL_M = 0.02  # how far a listed position may be from the object's vertex [m]
+_MAX_MATCHINGS = 50_000  # robot-to-vertex matchings tried at most (8 on 8 is 40,320)
 
 
 @dataclass(frozen=True)
@@ -69,8 +70,30 @@ def box_corners(size_m: tuple[float, ...]) -> np.ndarray:
 
 
 def object_vertices(scenario: Scenario) -> np.ndarray:
-    """(4, 2) plan-view corners of the scenario's box in its own frame in [m]."""
+    """(K, 2) plan-view vertices of the scenario's object in its own frame in [m]: a prism's
+    footprint (counter-clockwise), or the box's 4 corners (`box_corners`)."""
+    if scenario.object.vertices:
+        return np.array(scenario.object.vertices, dtype=float)
     return box_corners(scenario.object.size_m)
+
+
+def _object_name(scenario: Scenario) -> str:
+    """The object in words, for messages: "2x2 m" or "5-vertex prism"."""
+    if scenario.object.vertices:
+        return f"{len(scenario.object.vertices)}-vertex prism"
+    return "x".join(f"{v:g}" for v in scenario.object.size_m[:2]) + " m"
+
+
+def on_footprint(scenario: Scenario, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """(P,) whether (P, 2) points in the object's frame lie on its footprint (a convex
+    polygon: inside or on every edge)."""
+    verts = object_vertices(scenario)
+    if not scenario.object.vertices:  # box_corners go clockwise
+        verts = verts[::-1]
+    edge = np.roll(verts, -1, axis=0) - verts  # (K, 2)
+    rel = points[:, None, :] - verts[None]  # (P, K, 2)
+    cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+    return (cross >= -tol * np.hypot(edge[:, 0], edge[:, 1])[None]).all(axis=1)
 
 
 def build_layout(scenario: Scenario) -> Layout:
@@ -91,7 +114,11 @@ def build_layout(scenario: Scenario) -> Layout:
     initial, target = scenario.team.initial, scenario.team.target
     n = initial.shape[0]
     if n > len(verts):
-        raise ScenarioError(f"[team]: {n} robots but the box has only {len(verts)} vertices")
+        raise ScenarioError(f"[team]: {n} robots but the object has only {len(verts)} vertices")
+    if math.perm(len(verts), n) > _MAX_MATCHINGS:
+        raise ScenarioError(f"[team]: too many ways to put {n} robots on {len(verts)} "
+                            "vertices to try; list where each holds the object in "
+                            "[team].attach")
     best: tuple[float, tuple[int, ...], Pose2D] | None = None
     for perm in itertools.permutations(range(len(verts)), n):
         pose, res = _fit_pose(verts[list(perm)], initial)
@@ -99,14 +126,14 @@ def build_layout(scenario: Scenario) -> Layout:
             best = (res, perm, pose)
     assert best is not None
     res, perm, start = best
-    size = "x".join(f"{v:g}" for v in scenario.object.size_m[:2])
+    size = _object_name(scenario)
     if res > VERTEX_TOL_M:
-        raise ScenarioError(f"[team].initial: robots are not on the vertices of the {size} m "
+        raise ScenarioError(f"[team].initial: robots are not on the vertices of the {size} "
                             f"object (best fit is off by {res:.3f} m)")
     offsets = verts[list(perm)]
     goal, goal_res = _fit_pose(offsets, target)
     if goal_res > VERTEX_TOL_M:
-        raise ScenarioError(f"[team].target: targets are not the vertices of the {size} m object "
+        raise ScenarioError(f"[team].target: targets are not the vertices of the {size} object "
                             f"in the robots' order (best fit is off by {goal_res:.3f} m)")
     return Layout(offsets, start, goal, res, goal_res)
 
@@ -120,13 +147,13 @@ def _attached_layout(scenario: Scenario) -> Layout:
             them (to within 2 cm).
     """
     attach = np.asarray(scenario.team.attach, dtype=float)
-    half = np.array(scenario.object.size_m[:2]) / 2
-    size = "x".join(f"{v:g}" for v in scenario.object.size_m[:2])
-    off = np.flatnonzero((np.abs(attach) > half + 1e-9).any(axis=1))
+    size = _object_name(scenario)
+    off = np.flatnonzero(~on_footprint(scenario, attach))
     if off.size:
+        frame = "its vertices' frame" if scenario.object.vertices else "its frame: centre at 0, 0"
         raise ScenarioError(f"[team].attach: point {int(off[0]) + 1} "
-                            f"({attach[off[0], 0]:g}, {attach[off[0], 1]:g}) is off the {size} m "
-                            "object's footprint (its frame: centre at 0, 0)")
+                            f"({attach[off[0], 0]:g}, {attach[off[0], 1]:g}) is off the {size} "
+                            f"object's footprint ({frame})")
     gaps = np.linalg.norm(attach[:, None] - attach[None], axis=-1)[np.triu_indices(len(attach), 1)]
     if gaps.min() < 2 * VERTEX_TOL_M:
         raise ScenarioError("[team].attach: two robots attach at the same point")
@@ -136,9 +163,9 @@ def _attached_layout(scenario: Scenario) -> Layout:
     start, res = _fit_pose(attach, scenario.team.initial)
     if res > VERTEX_TOL_M:
         raise ScenarioError(f"[team].initial: robots are not at their attach points of the "
-                            f"{size} m object (best fit is off by {res:.3f} m)")
+                            f"{size} object (best fit is off by {res:.3f} m)")
     goal, goal_res = _fit_pose(attach, scenario.team.target)
     if goal_res > VERTEX_TOL_M:
-        raise ScenarioError(f"[team].target: targets are not the attach points of the {size} m "
+        raise ScenarioError(f"[team].target: targets are not the attach points of the {size} "
                             f"object in the robots' order (best fit is off by {goal_res:.3f} m)")
     return Layout(attach, start, goal, res, goal_res)

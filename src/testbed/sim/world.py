@@ -200,6 +200,14 @@ class World:
         geom = spec.geom("box_geom")
         geom.size = [sc.object.size_m[0] / 2, sc.object.size_m[1] / 2, sc.object.size_m[2] / 2]
         geom.mass = sc.object.mass_kg
+        if sc.object.vertices:  # a prism: its footprint at the bottom and the top
+            half = sc.object.size_m[2] / 2
+            foot = np.array(sc.object.vertices)
+            mesh = spec.add_mesh(name="object_mesh")
+            mesh.uservert = np.concatenate([np.c_[foot, np.full(len(foot), z)]
+                                            for z in (-half, half)]).ravel().tolist()
+            geom.type = mujoco.mjtGeom.mjGEOM_MESH
+            geom.meshname = "object_mesh"
 
         for i, (ox, oy) in enumerate(self.layout.offsets):
             frame = box.add_frame(pos=[ox, oy, -self.leg_m])
