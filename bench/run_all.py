@@ -31,6 +31,7 @@ BENCHMARKS = {
     "generation": ("bench_generation.py", [], ["--genomes", "5"]),
     "executors": ("bench_executors.py", [], ["--generations", "0"]),
     "startup": ("bench_startup.py", [], ["--repeat", "1"]),
+    "planner": ("bench_planner.py", [], ["--maps", "1", "--size", "30"]),
     "scaling": ("bench_scaling.py", [], ["--robots", "4", "8", "--maps", "100",
                                          "--dem-cells", "0", "--seconds", "2"]),
 }
