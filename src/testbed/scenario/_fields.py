@@ -134,3 +134,28 @@ def points(table: dict[str, Any], key: str, where: str) -> np.ndarray:
     return arr
 
 
+def convex_polygon(verts: np.ndarray, where: str) -> np.ndarray:
+    """A polygon checked (at least 3 distinct vertices of a convex polygon with an area, once
+    round) and ordered counter-clockwise: a prism's footprint.
+
+    Raises:
+        ScenarioError: If it is not such a polygon.
+    """
+    if len(verts) < 3:
+        raise ScenarioError(f"{where}: a prism's footprint needs at least 3 vertices, got "
+                            f"{len(verts)}")
+    edges = np.roll(verts, -1, axis=0) - verts
+    if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-6):
+        raise ScenarioError(f"{where}: two consecutive vertices coincide")
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    scale = float(np.max(np.abs(verts))) ** 2
+    if np.all(turns < 0):  # clockwise: turned round
+        verts = verts[::-1].copy()
+        edges = np.roll(verts, -1, axis=0) - verts
+        turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    heading = np.arctan2(edges[:, 1], edges[:, 0])
+    winding = np.sum((np.roll(heading, -1) - heading) % (2 * np.pi)) / (2 * np.pi)
+    if not np.all(turns > 1e-9 * scale) or abs(winding - 1.0) > 1e-6:  # once round, convex
+        raise ScenarioError(f"{where}: the vertices must go round a convex polygon in order "
+                            "(a straight or reflex corner, or crossing edges, was found)")
+    return verts

@@ -7,11 +7,10 @@ import unicodedata
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from testbed.errors import ScenarioError, read_text_file
 from testbed.scenario._fields import (
     check_keys,
+    convex_polygon,
     file_path,
     integer,
     number,
@@ -220,40 +219,12 @@ def _parse_object(data: dict[str, Any]) -> ObjectSpec:
     if "size_m" in obj_t:
         raise ScenarioError("[object]: give size_m (a box) or vertices and height_m (a "
                             "prism), not both")
-    verts = prism_footprint(points(obj_t, "vertices", "[object]"))
+    verts = convex_polygon(points(obj_t, "vertices", "[object]"), "[object].vertices")
     height = number(obj_t, "height_m", "[object]", d.size_m[2], positive=True)
     extent = verts.max(axis=0) - verts.min(axis=0)
     return ObjectSpec(size_m=(float(extent[0]), float(extent[1]), height), mass_kg=mass,
                       clearance_m=clearance,
                       vertices=tuple((float(x), float(y)) for x, y in verts))
-
-
-def prism_footprint(verts: np.ndarray) -> np.ndarray:
-    """A prism's footprint checked (at least 3 distinct vertices of a convex polygon with an
-    area) and ordered counter-clockwise.
-
-    Raises:
-        ScenarioError: If it is not such a polygon.
-    """
-    where = "[object].vertices"
-    if len(verts) < 3:
-        raise ScenarioError(f"{where}: a prism's footprint needs at least 3 vertices, got "
-                            f"{len(verts)}")
-    edges = np.roll(verts, -1, axis=0) - verts
-    if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-6):
-        raise ScenarioError(f"{where}: two consecutive vertices coincide")
-    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
-    scale = float(np.max(np.abs(verts))) ** 2
-    if np.all(turns < 0):  # clockwise: turned round
-        verts = verts[::-1].copy()
-        edges = np.roll(verts, -1, axis=0) - verts
-        turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
-    heading = np.arctan2(edges[:, 1], edges[:, 0])
-    winding = np.sum((np.roll(heading, -1) - heading) % (2 * np.pi)) / (2 * np.pi)
-    if not np.all(turns > 1e-9 * scale) or abs(winding - 1.0) > 1e-6:  # once round, convex
-        raise ScenarioError(f"{where}: the vertices must go round a convex polygon in order "
-                            "(a straight or reflex corner, or crossing edges, was found)")
-    return verts
 
 
 def _parse_robot(data: dict[str, Any]) -> RobotSpec:
