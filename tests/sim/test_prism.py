@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from testbed.control.files import load_controller
+from testbed.control.files import load_controller, reactive_controller_path
 from testbed.episodes.runner import run_episode
 from testbed.errors import ScenarioError
 from testbed.scenario.generate import TeamShape, generate, map_spec
@@ -67,7 +67,7 @@ def test_a_prism_on_a_boxs_footprint_is_that_box(write_scenario, flat_doc) -> No
 def test_a_trained_controller_carries_a_pentagon(write_scenario, flat_doc) -> None:
     """Each robot decides from its own inputs, so the four-robot GFS drives five unchanged."""
     world = build_world(load_scenario(write_scenario(_doc(flat_doc, PENTAGON))))
-    ctrl, _ = load_controller("models/controller.json")
+    ctrl, _ = load_controller(reactive_controller_path())
     result = run_episode(world, ctrl, "mujoco")
     assert result.reason == "success"
     np.testing.assert_allclose(result.robot_pos[-1, :, :2], world.goal_positions(), atol=0.25)
