@@ -81,3 +81,22 @@ def test_without_the_variable_nothing_is_stored(write_scenario, flat_doc, tmp_pa
     monkeypatch.chdir(tmp_path)
     assert guide_plan(_world(write_scenario, flat_doc, tmp_path, 45), Guidance()) is not None
     assert not list(tmp_path.rglob("*.npz"))
+
+
+def test_the_key_changes_with_every_input() -> None:
+    """Each input of a plan (mask, cell size, attach points, poses, settings) is in its key."""
+    rng = np.random.default_rng(0)
+    base = dict(traversable=rng.random((20, 30)) > 0.2, cell=(0.5, 0.5),
+                offsets=np.array([[-1.0, 1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]]),
+                poses=np.array([[3.0, 4.0, 0.0], [12.0, 8.0, 1.5]]),
+                settings=(1.0, 1.0, 32, 0.5, 10.0))
+    key = store.plan_key(**base)
+    assert key == store.plan_key(**base) and len(key) == 64
+    flipped = base["traversable"].copy()
+    flipped[7, 11] = ~flipped[7, 11]
+    changes = [("traversable", flipped), ("traversable", base["traversable"].reshape(30, 20)),
+               ("cell", (0.5, 0.25)), ("offsets", base["offsets"] * 1.5),
+               ("poses", base["poses"] + [[0.0, 0.0, 1e-9], [0.0, 0.0, 0.0]]),
+               ("settings", (1.0, 1.0, 16, 0.5, 10.0)), ("settings", (0.9, 1.0, 32, 0.5, 10.0))]
+    keys = {store.plan_key(**{**base, name: value}) for name, value in changes}
+    assert len(keys) == len(changes) and key not in keys
