@@ -46,6 +46,7 @@ def test_a_stored_plan_is_the_computed_one_and_new_inputs_plan_anew(
     world = _world(write_scenario, flat_doc, tmp_path, 45)
     first = guide_plan(world, Guidance())
     assert first is not None and len(calls) == 1 and len(list(where.glob("*.npz"))) == 1
+    assert guide_plan(world, Guidance()) is first  # in the process: not even read again
     guide._PLANS.clear()  # another process: only the store remembers
     again = guide_plan(build_world(world.scenario), Guidance())
     assert len(calls) == 1  # read, not planned

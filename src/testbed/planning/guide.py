@@ -100,18 +100,19 @@ def guide_plan(world: World, guidance: Guidance) -> Plan | None:
     if where is not None:
         start, goal = world.layout.start, world.layout.goal
         tmap = world.tmap
-        key = store.plan_key(tmap.traversable, (tmap.dx, tmap.dy), world.layout.offsets,
-                             np.array([[start.x, start.y, start.yaw], [goal.x, goal.y, goal.yaw]]),
-                             (clearance, guidance.spacing_m, guidance.headings,
-                              guidance.margin_m, guidance.margin_weight))
-        found, plan = store.load(where, key)
+        stored = store.plan_key(tmap.traversable, (tmap.dx, tmap.dy), world.layout.offsets,
+                                np.array([[start.x, start.y, start.yaw],
+                                          [goal.x, goal.y, goal.yaw]]),
+                                (clearance, guidance.spacing_m, guidance.headings,
+                                 guidance.margin_m, guidance.margin_weight))
+        found, plan = store.load(where, stored)
     if not found:
         planner = LatticePlanner(world.tmap, world.layout.offsets, clearance,
                                  guidance.spacing_m, guidance.headings,
                                  soft_m=guidance.margin_m, soft_weight=guidance.margin_weight)
         plan = planner.plan(world.layout.start, world.layout.goal)
         if where is not None:
-            store.save(where, key, plan)
+            store.save(where, stored, plan)
     for k in [k for k, (ref, _) in _PLANS.items() if ref() is None]:
         del _PLANS[k]  # forget worlds that are gone
     _PLANS[key] = (weakref.ref(world), plan)
