@@ -147,12 +147,11 @@ def convex_polygon(verts: np.ndarray, where: str) -> np.ndarray:
     edges = np.roll(verts, -1, axis=0) - verts
     if np.any(np.hypot(edges[:, 0], edges[:, 1]) < 1e-6):
         raise ScenarioError(f"{where}: two consecutive vertices coincide")
+    if np.sum(verts[:, 0] * np.roll(verts[:, 1], -1) - np.roll(verts[:, 0], -1) * verts[:, 1]) < 0:
+        verts = verts[::-1].copy()  # clockwise (a negative signed area): turned round
+        edges = np.roll(verts, -1, axis=0) - verts
     turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
     scale = float(np.max(np.abs(verts))) ** 2
-    if np.all(turns < 0):  # clockwise: turned round
-        verts = verts[::-1].copy()
-        edges = np.roll(verts, -1, axis=0) - verts
-        turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
     heading = np.arctan2(edges[:, 1], edges[:, 0])
     winding = np.sum((np.roll(heading, -1) - heading) % (2 * np.pi)) / (2 * np.pi)
     if not np.all(turns > 1e-9 * scale) or abs(winding - 1.0) > 1e-6:  # once round, convex

@@ -44,8 +44,8 @@ class Generated:
 def _placed(spec: GeneratorSpec, centre: np.ndarray, yaw: float) -> list[list[float]]:
     """The robots about a centre: on the spec's attach points, or on its box's corners (in
     the robot order of the paper's tables)."""
-    body = np.array(spec.attach or spec.object_vertices) if (
-        spec.attach or spec.object_vertices) else box_corners(spec.object_size_m)
+    held = spec.attach or spec.object_vertices
+    body = np.array(held) if held else box_corners(spec.object_size_m)
     pts = Pose2D(float(centre[0]), float(centre[1]), yaw).apply(body)
     return [[round(float(x), 6), round(float(y), 6)] for x, y in pts]
 
