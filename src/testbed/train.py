@@ -56,6 +56,9 @@ def _parser() -> ArgParser:
     p.add_argument("--penalty", action="append", default=[], metavar="NAME=VALUE",
                    help="change a fitness penalty weight (repeatable; e.g. "
                         "clearance_margin_m=0.25; see testbed.training.fitness.Penalties)")
+    p.add_argument("--guidance", action="append", default=[], metavar="NAME=VALUE",
+                   help="change a guided run's guidance (repeatable; e.g. "
+                        "lookahead_clearance_m=2; see testbed.planning.guide.Guidance)")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk-size may change)")
@@ -78,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             physics=args.physics, executor=args.executor, workers=args.workers,
             population=args.population, generations=args.generations, stall=args.stall,
             seed=args.seed, chunk_size=args.chunk_size, init=args.init,
-            penalties=tuple(args.penalty), resume=args.resume, out=args.out)
+            penalties=tuple(args.penalty), guidance=tuple(args.guidance), resume=args.resume,
+            out=args.out)
         # a polite kill (SIGTERM, as from a cluster's scheduler) stops like Ctrl-C: the workers
         # are shut down and the last checkpoint stays valid
         previous = signal.signal(signal.SIGTERM, _interrupt)

@@ -114,14 +114,50 @@ def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_pat
     assert m.success and m.min_obstacle_distance_m > 1.0, m.reason
 
 
+def test_near_an_obstacle_the_look_ahead_shrinks_in_proportion() -> None:
+    """With lookahead_clearance_m = 2, a robot sensing its obstacle 1 m away looks 2 m ahead
+    (4 m x 1/2), one 0.5 m away 1 m ahead, one 3 m away the whole 4 m; without it, all 4 m."""
+    paths = _line_paths(3)
+    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0]])
+    sensed = Observation(**{**_obs(pos).__dict__,
+                            "obstacle_distance": np.array([[1.0, 0.5, 3.0]])})
+    near = GuidedGFS(_reactive(), [paths], lookahead_m=4.0, lookahead_clearance_m=2.0)
+    np.testing.assert_allclose(near.targets(sensed)[0, :, 0], [5.0, 4.0, 7.0])
+    fixed = GuidedGFS(_reactive(), [paths], lookahead_m=4.0)
+    np.testing.assert_allclose(fixed.targets(sensed)[0, :, 0], [7.0, 7.0, 7.0])
+
+
+def test_a_guided_controller_file_steers_with_its_look_ahead_rule(tmp_path) -> None:  # noqa: ANN001
+    """The rule travels in the file's guidance and reaches the bound controller; a file
+    without it (every file before it) keeps the fixed look-ahead."""
+    import json
+
+    from testbed._repo import models_dir, scenarios_dir
+    from testbed.control.files import GUIDED_FILE
+
+    shipped = models_dir() / GUIDED_FILE
+    doc = json.loads(shipped.read_text())
+    assert "lookahead_clearance_m" not in doc["guidance"]
+    assert load_controller(str(shipped))[0].guidance.lookahead_clearance_m == 0
+    doc["guidance"]["lookahead_clearance_m"] = 2.5
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(doc))
+    ctrl = load_controller(str(path))[0]
+    world = build_world(load_scenario(scenarios_dir() / "train-1.toml"))
+    assert ctrl.bind([world]).lookahead_clearance_m == 2.5
+
+
 class _LoopReference:
     """The look-ups written plainly, one robot at a time (the first implementation)."""
 
-    def __init__(self, paths: list[RobotPaths], lookahead_m: float, relocate_m: float) -> None:
+    def __init__(self, paths: list[RobotPaths], lookahead_m: float, relocate_m: float,
+                 clearance_m: float = 0.0) -> None:
         self.paths, self.lookahead_m, self.relocate_m = paths, lookahead_m, relocate_m
+        self.clearance_m = clearance_m
         self.place: dict[int, np.ndarray] = {}
 
-    def targets(self, episode: np.ndarray, position: np.ndarray) -> np.ndarray:
+    def targets(self, episode: np.ndarray, position: np.ndarray,
+                obstacle_distance: np.ndarray | None = None) -> np.ndarray:
         from testbed.control.guided import _WINDOW_M
 
         out = np.empty(position.shape)
@@ -141,7 +177,10 @@ class _LoopReference:
                     whole = np.hypot(path.points[:, i, 0] - position[row, i, 0],
                                      path.points[:, i, 1] - position[row, i, 1])
                     place[i] = int(whole.argmin())
-                goal = along[place[i]] + self.lookahead_m
+                reach = self.lookahead_m
+                if self.clearance_m > 0 and obstacle_distance is not None:
+                    reach *= min(1.0, float(obstacle_distance[row, i]) / self.clearance_m)
+                goal = along[place[i]] + reach
                 k = min(int(np.searchsorted(along, goal)), len(along) - 1)
                 out[row, i] = path.points[k, i]
         return out
@@ -156,9 +195,10 @@ def _wiggly(rng: np.random.Generator, m: int, n: int) -> RobotPaths:
 def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
     rng = np.random.default_rng(3)
     paths = [_wiggly(rng, m, 4) for m in (120, 40, 300)]
-    for lookahead in (0.7, 4.0, 9.0):
-        ctrl = GuidedGFS(_reactive(), paths, lookahead_m=lookahead)
-        ref = _LoopReference(paths, lookahead, ctrl.relocate_m)
+    for lookahead, clearance in ((0.7, 0.0), (4.0, 0.0), (9.0, 0.0), (4.0, 2.0)):
+        ctrl = GuidedGFS(_reactive(), paths, lookahead_m=lookahead,
+                         lookahead_clearance_m=clearance)
+        ref = _LoopReference(paths, lookahead, ctrl.relocate_m, clearance)
         pos = np.zeros((3, 4, 2))
         for step in range(200):
             live = np.flatnonzero(rng.random(3) < 0.8) if step % 7 else np.arange(3)
@@ -166,13 +206,15 @@ def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
             if step % 50 == 25:
                 pos[0, 2] += 8.0  # a robot pushed far off its path: it relocates
             z = np.zeros((live.size, 4))
+            sensed = rng.uniform(0.0, 3.0, size=z.shape)
             obs = Observation(position=pos[live], velocity=np.zeros((live.size, 4, 2)),
                               heading=z, target=pos[live], target_distance=z,
                               target_angle=z, obstacle=pos[live],
-                              obstacle_distance=z + 50.0, obstacle_angle=z,
-                              cell_distance=z + 50.0, episode=live,
+                              obstacle_distance=sensed, obstacle_angle=z,
+                              cell_distance=sensed, episode=live,
                               time_s=np.zeros(live.size))
-            np.testing.assert_array_equal(ctrl.targets(obs), ref.targets(live, pos[live]))
+            np.testing.assert_array_equal(ctrl.targets(obs),
+                                          ref.targets(live, pos[live], sensed))
 
 
 def test_a_sensing_fault_on_the_target_reaches_the_look_ahead_target() -> None:

@@ -97,6 +97,34 @@ def test_a_resumed_guided_run_ends_where_an_uninterrupted_one_does(guided_run: P
     assert resumed["genome"] == whole["genome"] and resumed["fitness"] == whole["fitness"]
 
 
+def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
+                                                            tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    """--guidance reaches the episodes (another genome wins here than with the default) and
+    both files; a bad one, a reactive run's or one on a resume is one line and status 2."""
+    out = tmp_path / "look"
+    assert _guided(out, 3, "--guidance", "lookahead_clearance_m=3",
+                   "--guidance", "lookahead-m=2.5") == 0
+    want = {**Guidance().to_dict(), "lookahead_clearance_m": 3.0, "lookahead_m": 2.5}
+    doc = json.loads((out / "controller.json").read_text())
+    assert doc["guidance"] == want
+    assert json.loads((out / "run.json").read_text())["settings"]["guidance"] == want
+    ctrl, _ = load_controller(str(out / "controller.json"))
+    assert ctrl.guidance == Guidance(**want)
+    default = json.loads((guided_run / "controller.json").read_text())
+    assert doc["fitness"] != default["fitness"]
+    capsys.readouterr()
+    for extra, message in ((["--guidance", "lookahead_m=0"], "'lookahead_m' must be"),
+                           (["--guidance", "look=1"], "NAME one of margin_m"),
+                           (["--guidance", "headings=2.5"], "'headings' must be an integer"),
+                           (["--mode", "reactive", "--scenarios", "train-1", "--guidance",
+                             "lookahead_m=2"], "--guidance is for a guided run")):
+        assert train_cli.main([*extra, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+    assert train_cli.main(["--resume", str(out), "--guidance", "lookahead_m=3"]) == 2
+    assert "--guidance cannot change a run being resumed" in capsys.readouterr().err
+
+
 def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     assert train_cli.main(["--mode", "reactive", "--maps", "3", "--out",
                            str(tmp_path / "r")]) == 2

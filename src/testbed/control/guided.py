@@ -5,7 +5,9 @@ Every robot holds the team's plan (the same plan: each computes it from the same
 plan. While driving it knows only its own position and heading. It tracks how far along its
 path it is (the nearest path point within a window ahead of where it was, so that a path
 passing near itself does not make it jump), and its FIS1 target is the point ``lookahead_m``
-further along; once that reaches the path's end, its target is its real target. FIS2 still
+further along (or less, near an obstacle, with ``lookahead_clearance_m``: the look-ahead
+shrinks with the robot's own sensed obstacle distance); once that reaches the path's end,
+its target is its real target. FIS2 still
 avoids the nearest obstacle, except on the way in: a robot whose target is its real one heeds
 an obstacle only if it is nearer than that target. (Without this rule, teams stopped 0.2-0.5 m
 short of targets that lie near obstacles, held where four robots' FIS1 and FIS2 terms
@@ -79,12 +81,16 @@ class GuidedGFS:
         lookahead_m: How far ahead along its path a robot's FIS1 target is, in [m]. The
             default, 4 m, was chosen on the training maps with an earlier genome: at 8 m
             the robots cut corners, and on train-2 one came within the threshold.
+        lookahead_clearance_m: Nearer than this to its sensed obstacle, a robot's look-ahead
+            is ``lookahead_m * d_o / lookahead_clearance_m``, in [m]; 0: always
+            ``lookahead_m``.
         relocate_m: Farther than this from its path, a robot finds its place anew, in [m].
     """
 
     gfs: GFSController
     paths: Sequence[RobotPaths]
     lookahead_m: float = 4.0
+    lookahead_clearance_m: float = 0.0
     relocate_m: float = 3.0
     name: str = "gfs-guided"
     _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
@@ -134,7 +140,7 @@ class GuidedGFS:
         A robot's place is the nearest sample of its path no farther along than
         ``_WINDOW_M`` from where it was (the first such, in a tie), or on the whole path when
         that is farther than ``relocate_m`` (progress only grows, unless the robot is lost);
-        its target is the first sample at least ``lookahead_m`` along from its place, or
+        its target is the first sample at least its look-ahead along from its place, or
         its path's last sample.
         """
         e = np.asarray(obs.episode, dtype=np.intp)
@@ -155,10 +161,17 @@ class GuidedGFS:
             place[r, i] = d.argmin(axis=1)
         self._place[e] = place
         along, _ = self._window(e, place)
-        goal = along[..., :1] + self.lookahead_m
+        goal = along[..., :1] + self._reach(obs.obstacle_distance)
         last = self._last[e, None]
         k = np.minimum(place + (along < goal).sum(axis=-1), last)
         return self._points[e[:, None], k, np.arange(pos.shape[1])[None, :]], k == last
+
+    def _reach(self, obstacle_distance: np.ndarray) -> float | np.ndarray:
+        """The look-ahead: ``lookahead_m``, or (B, N, 1) shrunk near the sensed obstacles."""
+        if self.lookahead_clearance_m <= 0:
+            return self.lookahead_m
+        scale = np.minimum(obstacle_distance / self.lookahead_clearance_m, 1.0)
+        return (self.lookahead_m * scale)[..., None]
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """(B, N, 2) commands: the GFS on each robot's observation with its guided target."""
@@ -190,7 +203,8 @@ class GuidedController:
     def bind(self, worlds: Sequence[World]) -> GuidedGFS:
         """The controller for a batch of episodes, one per world, each on its world's plan."""
         return GuidedGFS(self.gfs, [RobotPaths.of(guide_points(w, self.guidance), SPACING_M)
-                                    for w in worlds], lookahead_m=self.guidance.lookahead_m)
+                                    for w in worlds], lookahead_m=self.guidance.lookahead_m,
+                         lookahead_clearance_m=self.guidance.lookahead_clearance_m)
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """Not callable before `bind` (the episode runner binds it)."""

@@ -35,6 +35,10 @@ class Guidance:
         margin_weight: A move at the threshold costs 1 + this times its travel (less, the
             farther from the threshold; see `LatticePlanner`'s ``soft_weight``).
         lookahead_m: How far ahead along its path a robot's FIS1 target is, in [m].
+        lookahead_clearance_m: Nearer than this to the obstacle it senses, a robot's
+            look-ahead shrinks in proportion (``lookahead_m * d_o / lookahead_clearance_m``),
+            so that it tracks its path more tightly in a narrow place, in [m]; 0 (the
+            default): the same look-ahead everywhere.
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
     """
@@ -42,13 +46,14 @@ class Guidance:
     margin_m: float = 0.5
     margin_weight: float = 10.0
     lookahead_m: float = 4.0
+    lookahead_clearance_m: float = 0.0
     spacing_m: float = 1.0
     headings: int = 32
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = finite_number(getattr(self, f.name))
-            zero = f.name in ("margin_m", "margin_weight")
+            zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m")
             if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "

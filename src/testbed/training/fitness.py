@@ -76,28 +76,52 @@ class Penalties:
                 raise ValueError(f"penalty {name!r} must be a finite number >= 0, got {value!r}")
 
 
+def _name_values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
+                 ) -> dict[str, float]:
+    """``NAME=VALUE`` items as {NAME: float} (NAME one of ``valid``, VALUE finite and >= 0).
+
+    Raises:
+        SettingError: Naming the item and the flag.
+    """
+    values: dict[str, float] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in valid:
+            raise SettingError(f"--{flag} {item!r}: expected NAME=VALUE, NAME one of "
+                               f"{', '.join(valid)}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise SettingError(f"--{flag} {item!r}: {text.strip()!r} is not a number") from None
+        if not math.isfinite(value) or value < 0:
+            raise SettingError(f"--{flag} {item!r}: the value must be a finite number >= 0")
+        values[name] = value
+    return values
+
+
 def parse_penalties(items: tuple[str, ...] | list[str]) -> Penalties:
     """The default penalties with ``NAME=VALUE`` overrides (NAME: a field of `Penalties`).
 
     Raises:
         SettingError: For an unknown name, or a value that is not a finite number >= 0.
     """
-    valid = [f.name for f in fields(Penalties)]
-    values: dict[str, float] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip().replace("-", "_")
-        if not sep or name not in valid:
-            raise SettingError(f"--penalty {item!r}: expected NAME=VALUE, NAME one of "
-                               f"{', '.join(valid)}")
-        try:
-            value = float(text)
-        except ValueError:
-            raise SettingError(f"--penalty {item!r}: {text.strip()!r} is not a number") from None
-        if not math.isfinite(value) or value < 0:
-            raise SettingError(f"--penalty {item!r}: the value must be a finite number >= 0")
-        values[name] = value
-    return Penalties(**values)
+    return Penalties(**_name_values("penalty", items, [f.name for f in fields(Penalties)]))
+
+
+def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
+    """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields).
+
+    Raises:
+        SettingError: For an unknown name or a value `Guidance` refuses.
+    """
+    values = _name_values("guidance", items, [f.name for f in fields(Guidance)])
+    if "headings" in values and values["headings"].is_integer():
+        values["headings"] = int(values["headings"])
+    try:
+        return Guidance(**values)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise SettingError(f"--guidance: {exc}") from None
 
 
 def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str, float]:
@@ -251,7 +275,8 @@ class TrainingObjective:
             if self.guidance is not None:
                 paths = self._paths()
                 ctrl = GuidedGFS(ctrl, [paths[j] for _ in range(n_g) for j in group],
-                                 lookahead_m=self.guidance.lookahead_m)
+                                 lookahead_m=self.guidance.lookahead_m,
+                                 lookahead_clearance_m=self.guidance.lookahead_clearance_m)
             done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
                                 energy=bool(self.penalties.energy_per_kj))
             for i, result in enumerate(done):

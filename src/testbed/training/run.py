@@ -32,6 +32,7 @@ from testbed.training.executors import make_executor
 from testbed.training.fitness import (
     Penalties,
     TrainingObjective,
+    parse_guidance,
     parse_penalties,
     scenario_paths,
     write_guides,
@@ -45,7 +46,7 @@ INITS = ("expert", "random")  # the first generation: seeded with the expert gen
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
-                 "mode", "maps")
+                 "mode", "maps", "guidance")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
 MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
 # a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
@@ -77,6 +78,8 @@ class TrainSettings:
         chunk_size: Most genomes per lockstep batch (results do not depend on it).
         init: "expert" (default: the expert genome and perturbations of it) or "random".
         penalties: ``NAME=VALUE`` changes of the fitness's penalty weights.
+        guidance: ``NAME=VALUE`` changes of a guided run's `Guidance` (its plans' margin,
+            the look-ahead, the lattice).
         resume: Continue the run in this directory (only generations, stall and chunk_size
             may change).
         out: A new run's directory (default runs/default).
@@ -97,6 +100,7 @@ class TrainSettings:
     chunk_size: int | None = None
     init: str | None = None
     penalties: tuple[str, ...] = ()
+    guidance: tuple[str, ...] = ()
     resume: Path | None = None
     out: Path | None = None
     progress: bool = True
@@ -165,7 +169,7 @@ def train(settings: TrainSettings) -> Path:
     if resume:
         given = [name for name in _RUN_DEFINING if getattr(settings, name) not in (None, ())]
         if given:
-            flag = "penalty" if given[0] == "penalties" else given[0]
+            flag = {"penalties": "penalty"}.get(given[0], given[0])
             raise RunError(f"{settings.resume}: --{flag} cannot change a run being resumed "
                            f"(its settings are in {RUN_FILE})")
     run_dir: Path = settings.resume or settings.out or DEFAULT_OUT
@@ -212,7 +216,10 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
                         else settings.chunk_size))
     except ValueError as exc:
         raise SettingError(str(exc)) from None
+    guidance = parse_guidance(settings.guidance)
     if not guided:
+        if settings.guidance:
+            raise SettingError("--guidance is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
@@ -224,7 +231,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, Guidance(), MAP_CAP, curriculum(share, config.generations))
+                seeds, guidance, MAP_CAP, curriculum(share, config.generations))
 
 
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
