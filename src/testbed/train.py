@@ -97,7 +97,13 @@ def main(argv: list[str] | None = None) -> int:
               + ", ".join(f"{k} {v:.{digits}f}" for k, v in doc["fitness_terms"].items() if v))
         tr = doc["training"]
         wall, step = tr["wall_s_this_session"], tr["mj_step_s_this_session"]
-        note = f", mj_step {step:.0f} s, wall / mj_step {wall / step:.2f}" if step else ""
+        workers = tr.get("workers_this_session", 1)
+        note = ""
+        if step and workers == 1:
+            note = f", mj_step {step:.0f} s, wall / mj_step {wall / step:.2f}"
+        elif step:  # the workers' mj_step time adds up: compare it with their time
+            note = (f", mj_step {step:.0f} s in {workers} workers, wall x workers / mj_step "
+                    f"{wall * workers / step:.2f}")
         print(f"training wall {wall:.0f} s{note}")
         print(f"wrote {path}")
         return 0

@@ -212,6 +212,26 @@ def test_executors_give_the_same_best_genome(small: Path, executor: str) -> None
     assert serial.best_evaluation.fitness == other.best_evaluation.fitness
 
 
+def test_a_process_pool_training_reports_its_workers_physics_time(small: Path, tmp_path: Path,
+                                                                   capsys) -> None:
+    """The workers' mj_step time comes back with their evaluations: controller.json records
+    it (summed over the workers) with the worker count, and the command prints the ratio of
+    the workers' time to it; an evaluation's time is not part of its value."""
+    from testbed.training.ga.config import Evaluation
+
+    assert Evaluation(1.0, {"a": 1.0}, physics_s=2.0) == Evaluation(1.0, {"a": 1.0})
+    out = tmp_path / "run"
+    assert train_cli.main(["--mode", "reactive", "--scenarios", str(small), "--population",
+                           "4", "--generations", "1", "--executor", "process", "--workers",
+                           "2", "--out", str(out)]) == 0
+    tr = json.loads((out / "controller.json").read_text())["training"]
+    assert tr["workers_this_session"] == 2
+    # 8 MuJoCo episodes of up to 40 s, 10 substeps of 0.01 s per 0.1 s: well over a
+    # millisecond of mj_step, and less than the two workers' whole time
+    assert 1e-3 < tr["mj_step_s_this_session"] < 2 * tr["wall_s_this_session"]
+    assert "in 2 workers, wall x workers / mj_step" in capsys.readouterr().out
+
+
 def test_training_improves_on_mujoco(small: Path) -> None:
     """A tiny MuJoCo run: the best fitness never gets worse (elitism) and is finite."""
     obj = TrainingObjective((str(small),), physics="mujoco")

@@ -285,8 +285,13 @@ class TrainingObjective:
         return [w for _ in range(n_g) for w in worlds], results  # type: ignore[return-value]
 
     def __call__(self, genomes: np.ndarray) -> list[Evaluation]:
-        """One Evaluation per genome: fitness = sum of the terms over the scenarios."""
+        """One Evaluation per genome: fitness = sum of the terms over the scenarios (each
+        carrying an equal share of the chunk's mj_step time)."""
+        from testbed.sim.physics.mujoco import STEP_TIMER
+
+        before = STEP_TIMER["seconds"]
         worlds, results = self.episodes(genomes)
+        share = (STEP_TIMER["seconds"] - before) / max(1, len(results) // len(self.scenarios))
         n_s = len(self.scenarios)
         lengths = ([float(p.along[-1].sum()) or 1.0 for p in self._paths()]
                    if self.map_cap is not None else None)
@@ -299,7 +304,7 @@ class TrainingObjective:
                     terms = normalized_terms(terms, lengths[j], self.map_cap)  # type: ignore[arg-type]
                 for name, value in terms.items():
                     total[name] += value
-            out.append(Evaluation(fitness=sum(total.values()), terms=total))
+            out.append(Evaluation(fitness=sum(total.values()), terms=total, physics_s=share))
         return out
 
 

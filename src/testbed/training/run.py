@@ -38,7 +38,7 @@ from testbed.training.fitness import (
     write_guides,
 )
 from testbed.training.ga.config import GAConfig, GAResult
-from testbed.training.ga.loop import run_ga
+from testbed.training.ga.loop import PHYSICS_SEEN, run_ga
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
@@ -295,7 +295,6 @@ def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingOb
 
 def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: bool) -> Path:
     from testbed.control.genome import N_GENES, initial_population
-    from testbed.sim.physics.mujoco import STEP_TIMER
     from testbed.training.progress import Progress
 
     stages = run.stage_list()
@@ -309,12 +308,13 @@ def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: boo
             "init": run.init, "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
             "penalties": asdict(run.penalties), **run.record()}, "ga": run.config.__dict__})
     t0 = time.perf_counter()
-    step_s0 = STEP_TIMER["seconds"]
+    step_s0 = PHYSICS_SEEN["seconds"]
     # on resume the checkpoint's population wins; without a checkpoint yet, the run
     # starts again from the first generation it was set up with
     init = initial_population(run.config.population, run.config.seed,
                               seeded=run.init == "expert")
     with make_executor(settings.executor, settings.workers) as executor:
+        workers = executor.n_workers
         for k, (indices, generations) in enumerate(stages):
             where = run_dir if len(stages) == 1 else run_dir / f"stage-{k + 1}"
             objective = _objective(run, run_dir, indices)
@@ -333,10 +333,9 @@ def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: boo
             if len(stages) > 1:
                 _stage_outputs(run, result, objective, where)
     wall = time.perf_counter() - t0
-    # mj_step time is only seen where the episodes run in this process
-    in_process = settings.executor == "serial" and run.physics == "mujoco"
-    physics_s = STEP_TIMER["seconds"] - step_s0 if in_process else None
-    return _write_outputs(run, result, objective, run_dir, wall, physics_s)
+    # the evaluations bring their mj_step time back from wherever they ran
+    physics_s = PHYSICS_SEEN["seconds"] - step_s0 if run.physics == "mujoco" else None
+    return _write_outputs(run, result, objective, run_dir, wall, physics_s, workers)
 
 
 def _stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, where: Path
@@ -354,7 +353,7 @@ def _stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, wh
 
 
 def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, run_dir: Path,
-                   wall: float, physics_s: float | None) -> Path:
+                   wall: float, physics_s: float | None, workers: int) -> Path:
     """controller.json, the MATLAB .fis exports and the training curve."""
     from testbed.control.files import controller_dict
     from testbed.control.fis.matlab import to_matlab_fis
@@ -375,7 +374,8 @@ def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, ru
             "generations_run": result.generations_run,
             "stopped_because": result.stopped_because,
             "wall_s_this_session": wall,
-            "mj_step_s_this_session": physics_s,
+            "mj_step_s_this_session": physics_s,  # summed over the workers
+            "workers_this_session": workers,
         },
         "fitness": result.best_evaluation.fitness,
         "fitness_terms": dict(result.best_evaluation.terms),

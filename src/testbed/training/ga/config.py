@@ -121,13 +121,18 @@ class Evaluation:
         fitness: The value the GA minimises. NaN ranks as +inf (worst).
         terms: Named fitness terms; their sum should equal ``fitness`` (the caller's
             responsibility; :meth:`from_terms` builds a consistent one).
+        physics_s: Seconds of ``mj_step`` spent on it, wherever it ran (a chunk's share; 0
+            when not measured): what a training's wall / physics ratio is made of. Not part
+            of its value (not compared).
     """
 
     fitness: float
     terms: Mapping[str, float] = field(default_factory=dict)
+    physics_s: float = field(default=0.0, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "fitness", float(self.fitness))
+        object.__setattr__(self, "physics_s", float(self.physics_s))
         object.__setattr__(self, "terms", {str(k): float(v) for k, v in self.terms.items()})
 
     @classmethod

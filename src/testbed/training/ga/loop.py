@@ -49,6 +49,11 @@ def _improves(new: float, best: float) -> bool:
     return new < best - IMPROVEMENT_RTOL * abs(best)
 
 
+# mj_step seconds of every genome evaluated in this process's GA runs, wherever the episodes
+# ran (the evaluations carry them back from worker processes and Ray tasks)
+PHYSICS_SEEN = {"seconds": 0.0}
+
+
 def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor,
               chunk_size: int) -> list[Evaluation]:
     """Evaluate rows of ``genomes`` in contiguous chunks, one per worker at least, in order."""
@@ -71,6 +76,7 @@ def _evaluate(evaluate: EvaluateChunk, genomes: np.ndarray, executor: Executor,
             if not isinstance(item, Evaluation):
                 raise TypeError(f"evaluate must return Evaluation objects, got {type(item)!r}")
         flat.extend(result)
+    PHYSICS_SEEN["seconds"] += math.fsum(e.physics_s for e in flat)
     return flat
 
 
