@@ -116,10 +116,8 @@ def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
         SettingError: For an unknown name or a value `Guidance` refuses.
     """
     values = _name_values("guidance", items, [f.name for f in fields(Guidance)])
-    if "headings" in values and values["headings"].is_integer():
-        values["headings"] = int(values["headings"])
     try:
-        return Guidance(**values)  # type: ignore[arg-type]
+        return Guidance.from_dict(values)  # it also takes a whole-number float for headings
     except ValueError as exc:
         raise SettingError(f"--guidance: {exc}") from None
 
@@ -291,8 +289,8 @@ class TrainingObjective:
 
         before = STEP_TIMER["seconds"]
         worlds, results = self.episodes(genomes)
-        share = (STEP_TIMER["seconds"] - before) / max(1, len(results) // len(self.scenarios))
         n_s = len(self.scenarios)
+        share = (STEP_TIMER["seconds"] - before) / max(1, len(results) // n_s)
         lengths = ([float(p.along[-1].sum()) or 1.0 for p in self._paths()]
                    if self.map_cap is not None else None)
         out = []
