@@ -237,3 +237,32 @@ def test_a_sensing_fault_on_the_target_reaches_the_look_ahead_target() -> None:
     turned = np.angle(np.exp(1j * (clean.target_angle + error[..., 1])))
     np.testing.assert_allclose(noisy.target_angle, turned, atol=1e-12)
     assert abs(turned[0, 1]) < np.pi  # wrapped
+
+
+def _segment_distance(p: np.ndarray, line: np.ndarray) -> float:
+    """The exact distance from a point to a polyline, one segment at a time."""
+    best = float(np.hypot(*(p - line[0])))
+    for a, b in zip(line[:-1], line[1:], strict=True):
+        ab = b - a
+        u = 0.0 if not ab.any() else float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0, 1))
+        best = min(best, float(np.hypot(*(p - (a + u * ab)))))
+    return best
+
+
+def test_the_distance_from_a_robots_own_path_agrees_with_the_exact_one() -> None:
+    from testbed.control.guided import DENSE_M
+
+    rng = np.random.default_rng(8)
+    path = _wiggly(rng, 60, 3)
+    lo, hi = path.points.reshape(-1, 2).min(0) - 2, path.points.reshape(-1, 2).max(0) + 2
+    pos = rng.uniform(lo, hi, size=(40, 3, 2))
+    pos[:5] = path.points[[0, 7, 20, 33, -1]] + rng.normal(0, 0.01, size=(5, 3, 2))  # on it
+    got = path.off_path(pos)
+    assert got.shape == (40, 3)
+    exact = np.array([[_segment_distance(pos[t, i], path.points[:, i]) for i in range(3)]
+                      for t in range(40)])
+    # never nearer than the exact distance to its own path (its points lie on that path; to
+    # another robot's path it would be nearer), and at most half a step of its sampling farther
+    assert np.all(got >= exact - 1e-9) and np.all(got <= exact + DENSE_M / 2 + 1e-9)
+    one = RobotPaths.of(np.zeros((1, 1, 2)))  # a path of one point: the distance to it
+    np.testing.assert_allclose(one.off_path(np.array([[[3.0, 4.0]]])), [[5.0]])

@@ -87,6 +87,29 @@ def test_the_fitness_is_what_the_objective_gives_the_best_genome(guided_run: Pat
     assert again.fitness == doc["fitness"]
 
 
+def test_the_tracking_term_is_each_robots_mean_distance_from_its_path(guided_run: Path) -> None:
+    from testbed.training.fitness import Penalties, _guides
+    from testbed.training.run import GUIDES_FILE
+
+    run = json.loads((guided_run / "run.json").read_text())["settings"]
+    genome = np.array([json.loads((guided_run / "controller.json").read_text())["genome"]])
+    kw = {"physics": "kinematic", "guidance": Guidance(), "guides": str(guided_run / GUIDES_FILE)}
+    scenarios = tuple(run["scenarios"])
+    plain = TrainingObjective(scenarios, **kw)(genome)[0]
+    tracked = TrainingObjective(scenarios, penalties=Penalties(tracking_per_m=7.0), **kw)
+    got = tracked(genome)[0]
+    _, results = tracked.episodes(genome)
+    want = 0.0
+    for path, result in zip(_guides(kw["guides"], scenarios), results, strict=True):
+        off = np.array([[np.hypot(*(path.points[:, i] - p[:2]).T).min() for i, p in enumerate(row)]
+                        for row in result.robot_pos])  # to its thinned path's samples
+        want += 7.0 * off.mean(axis=0).sum()
+    assert plain.terms["tracking"] == 0.0 and got.terms["tracking"] > 0.0
+    # the samples are 0.25 m apart: the exact distance is at most 0.125 m nearer
+    assert want - 7.0 * 0.125 * 4 * len(results) <= got.terms["tracking"] <= want + 1e-9
+    assert got.fitness == pytest.approx(plain.fitness + got.terms["tracking"])
+
+
 def test_a_resumed_guided_run_ends_where_an_uninterrupted_one_does(guided_run: Path,
                                                                    tmp_path: Path) -> None:
     part = tmp_path / "part"
@@ -117,7 +140,9 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
                            (["--guidance", "look=1"], "NAME one of margin_m"),
                            (["--guidance", "headings=2.5"], "'headings' must be an integer"),
                            (["--mode", "reactive", "--scenarios", "train-1", "--guidance",
-                             "lookahead_m=2"], "--guidance is for a guided run")):
+                             "lookahead_m=2"], "--guidance is for a guided run"),
+                           (["--mode", "reactive", "--scenarios", "train-1", "--penalty",
+                             "tracking_per_m=5"], "--penalty tracking_per_m is for a guided")):
         assert train_cli.main([*extra, "--out", str(tmp_path / "bad")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], err

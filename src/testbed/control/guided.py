@@ -23,9 +23,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from testbed.control.gfs import GFSController
 from testbed.control.sensing import Observation, relative_angle, wrap_angle
@@ -36,6 +38,7 @@ if TYPE_CHECKING:
 
 _WINDOW_M = 6.0  # how far ahead along its path a robot looks for its place [m]
 SPACING_M = 0.25  # a guided robot's path is thinned to samples this far apart [m]
+DENSE_M = 0.02  # `RobotPaths.off_path` measures to points this far apart along a path [m]
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,23 @@ class RobotPaths:
         seg = np.hypot(steps[..., 0], steps[..., 1])
         return cls(points, np.concatenate([np.zeros((1, points.shape[1])),
                                            np.cumsum(seg, axis=0)]))
+
+    @cached_property
+    def _trees(self) -> list[cKDTree]:
+        """Per robot, a KD-tree of its path's points every at most ``DENSE_M``."""
+        trees = []
+        for i in range(self.points.shape[1]):
+            line, along = self.points[:, i], self.along[:, i]
+            at = np.linspace(0.0, along[-1], max(2, int(np.ceil(along[-1] / DENSE_M)) + 1))
+            trees.append(cKDTree(np.column_stack([np.interp(at, along, line[:, 0]),
+                                                  np.interp(at, along, line[:, 1])])))
+        return trees
+
+    def off_path(self, positions: np.ndarray) -> np.ndarray:
+        """(T, N) each robot's distance from its own path (the nearest point of the whole
+        polyline, to within ``DENSE_M / 2``), from (T, N, >=2) positions in [m]."""
+        return np.column_stack([tree.query(positions[:, i, :2])[0]
+                                for i, tree in enumerate(self._trees)])
 
 
 @dataclass(frozen=True, eq=False)

@@ -14,7 +14,9 @@ For one episode, the terms are (all in "metres of path", to be minimized):
 * ``tilt``: ``tilt`` plus ``tilt_per_deg`` per degree, when the box's max |roll| or |pitch|
   exceeded the limit;
 * ``physics``: ``physics`` when the simulation failed;
-* ``energy``: ``energy_per_kj`` per kJ of positive actuator work (0 by default; MuJoCo only).
+* ``energy``: ``energy_per_kj`` per kJ of positive actuator work (0 by default; MuJoCo only);
+* ``tracking``: ``tracking_per_m`` per metre of each robot's mean distance from its own path
+  of the plan over the episode, summed over the robots (0 by default; guided runs only).
 
 A genome's fitness is the sum of its episodes' terms, and ``terms`` keeps each named sum.
 
@@ -52,7 +54,8 @@ from testbed.scenario.load import load_scenario
 from testbed.sim.world import World, build_world
 from testbed.training.ga.config import Evaluation
 
-TERM_NAMES = ("path_length", "collision", "tolerance", "clearance", "tilt", "physics", "energy")
+TERM_NAMES = ("path_length", "collision", "tolerance", "clearance", "tilt", "physics", "energy",
+              "tracking")
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,7 @@ class Penalties:
     tilt_per_deg: float = 50.0  # per degree over the limit [m/deg]
     physics: float = 5000.0
     energy_per_kj: float = 0.0  # per kJ of positive actuator work [m/kJ]
+    tracking_per_m: float = 0.0  # per metre of mean distance from the plan's paths [-]
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -291,13 +295,19 @@ class TrainingObjective:
         worlds, results = self.episodes(genomes)
         n_s = len(self.scenarios)
         share = (STEP_TIMER["seconds"] - before) / max(1, len(results) // n_s)
-        lengths = ([float(p.along[-1].sum()) or 1.0 for p in self._paths()]
+        paths = self._paths() if self.guides is not None else []
+        lengths = ([float(p.along[-1].sum()) or 1.0 for p in paths]
                    if self.map_cap is not None else None)
+        track = self.penalties.tracking_per_m if self.guidance is not None else 0.0
         out = []
         for k in range(len(results) // n_s):
             total = dict.fromkeys(TERM_NAMES, 0.0)
             for j in range(n_s):
-                terms = episode_terms(results[k * n_s + j], worlds[k * n_s + j], self.penalties)
+                result = results[k * n_s + j]
+                terms = episode_terms(result, worlds[k * n_s + j], self.penalties)
+                if track and result.t.size:
+                    terms["tracking"] = track * float(
+                        paths[j].off_path(result.robot_pos).mean(axis=0).sum())
                 if lengths is not None:
                     terms = normalized_terms(terms, lengths[j], self.map_cap)  # type: ignore[arg-type]
                 for name, value in terms.items():

@@ -218,8 +218,9 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
         raise SettingError(str(exc)) from None
     guidance = parse_guidance(settings.guidance)
     if not guided:
-        if settings.guidance:
-            raise SettingError("--guidance is for a guided run (--mode guided)")
+        if settings.guidance or penalties.tracking_per_m > 0:
+            raise SettingError(f"--{'guidance' if settings.guidance else 'penalty tracking_per_m'}"
+                               " is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
