@@ -18,5 +18,5 @@ def test_planner_benchmark_small() -> None:
     assert [r[0].strip() for r in rows] == ["gen-5000", "gen-5001"]
     for r in rows:
         raster, graph, search, plan = (float(v) for v in r[3:7])
-        assert 0 < raster + graph + search <= plan + 1e-2
+        assert 0 < raster + graph + search <= plan + 0.02  # four times rounded to 0.01 s
         assert int(r[2].replace(",", "")) > int(r[1].replace(",", ""))  # edges > nodes

@@ -108,7 +108,7 @@ def test_the_shipped_controller_was_trained_on_the_shipped_scenarios(shipped) ->
 def test_the_shipped_controller_was_trained_with_the_default_penalties(shipped) -> None:
     """Change a default of `Penalties` and this fails: the controller must be retrained."""
     training = json.loads(shipped[0].read_text())["training"]
-    assert training["penalties"] == dataclasses.asdict(Penalties())
+    assert Penalties.recorded(training["penalties"]) == Penalties()
 
 
 @pytest.fixture(scope="module")

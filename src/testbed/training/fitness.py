@@ -79,6 +79,12 @@ class Penalties:
             if number is None or number < 0:
                 raise ValueError(f"penalty {name!r} must be a finite number >= 0, got {value!r}")
 
+    @classmethod
+    def recorded(cls, weights: dict[str, float]) -> Penalties:
+        """The penalties a run recorded (``asdict``); a weight added since then was not in
+        its fitness, so it is 0, whatever its default now."""
+        return cls(**{"tracking_per_m": 0.0, **weights})
+
 
 def _name_values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
                  ) -> dict[str, float]:

@@ -243,7 +243,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stored = saved["settings"]
         scenarios = [Path(p) for p in stored["scenarios"]]
         physics, init = stored["physics"], stored.get("init", "expert")
-        penalties = Penalties(**stored.get("penalties", {}))
+        penalties = Penalties.recorded(stored.get("penalties", {}))
         mode = stored.get("mode", "reactive")
         if mode not in MODES:
             raise ValueError(f"mode {mode!r} is not known")
