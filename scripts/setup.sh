@@ -27,8 +27,13 @@ fi
 stamp=.venv/.requirements.lock.sha256
 want=$(sha256sum requirements.lock | cut -d' ' -f1)
 if [[ ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
-  .venv/bin/python -m pip install -q --disable-pip-version-check --require-hashes \
+  # --no-deps: the lock is the whole closure, so pip installs exactly it and never asks the
+  # index for a newer release (a dependency's extra, e.g. textual's markdown-it-py[linkify],
+  # made pip fetch the newest markdown-it-py and refuse it as unpinned); pip check proves the
+  # lock complete
+  .venv/bin/python -m pip install -q --disable-pip-version-check --require-hashes --no-deps \
     -r requirements.lock
+  .venv/bin/python -m pip check --disable-pip-version-check
   echo "$want" > "$stamp"
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps -e .
