@@ -85,7 +85,8 @@ def _venv(work: Path, lock: Path) -> Path:
         shutil.rmtree(env)
     _run([sys.executable, "-m", "venv", str(env)])
     py = env / "bin" / "python"
-    _run([str(py), "-m", "pip", "install", "-q", "--require-hashes", "-r", str(lock)])
+    _run([str(py), "-m", "pip", "install", "-q", "--require-hashes", "--no-deps", "-r",
+          str(lock)])
     _run([str(py), "-m", "pip", "install", "-q", "--no-deps", "-e", str(REPO)])
     return py
 
