@@ -18,6 +18,7 @@ from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
+from testbed.training.fitness import Penalties
 
 from _support import PAPER_SCENARIOS, REPO, SCENARIO_DIR
 
@@ -30,6 +31,12 @@ def test_the_guided_gfs_is_the_default_controller() -> None:
     assert isinstance(ctrl, GuidedController) and source == str(SHIPPED)
     doc = json.loads(SHIPPED.read_text())
     assert doc["training"]["mode"] == "guided" and len(doc["training"]["maps"]) >= 20
+
+
+def test_the_guided_gfs_was_trained_with_the_default_penalties() -> None:
+    """Change a default of `Penalties` and this fails: the main job's file must be remade."""
+    recorded = json.loads(SHIPPED.read_text())["training"]["penalties"]
+    assert Penalties.recorded(recorded) == Penalties()
 
 
 @pytest.fixture(scope="module")

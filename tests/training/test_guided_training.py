@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from testbed import train as train_cli
 from testbed.control.files import load_controller
 from testbed.control.guided import GuidedController
 from testbed.planning.guide import Guidance
-from testbed.training.fitness import TrainingObjective, normalized_terms
+from testbed.training.fitness import Penalties, TrainingObjective, normalized_terms
 
 
 def test_per_map_terms_are_in_plan_lengths_and_a_map_penalty_is_capped() -> None:
@@ -58,6 +59,8 @@ def test_guided_training_writes_a_guided_controller(guided_run: Path) -> None:
     # per map: a path as long as its plan scores 1, so the path term is near the map count
     assert 3.0 < doc["fitness_terms"]["path_length"] < 4.0 * 3.0
     assert doc["fitness"] == pytest.approx(sum(doc["fitness_terms"].values()))
+    # recorded as trained: the default weights, so no tracking term
+    assert tr["penalties"] == asdict(Penalties()) and doc["fitness_terms"]["tracking"] == 0
 
 
 def test_the_curriculum_goes_from_open_to_cluttered(guided_run: Path) -> None:
@@ -82,13 +85,13 @@ def test_the_fitness_is_what_the_objective_gives_the_best_genome(guided_run: Pat
     doc = json.loads((guided_run / "controller.json").read_text())
     obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic",
                             guidance=Guidance(), guides=str(guided_run / GUIDES_FILE),
-                            map_cap=run["map_cap"])
+                            map_cap=run["map_cap"], penalties=Penalties.recorded(run["penalties"]))
     again = obj(np.array([doc["genome"]]))[0]
     assert again.fitness == doc["fitness"]
 
 
 def test_the_tracking_term_is_each_robots_mean_distance_from_its_path(guided_run: Path) -> None:
-    from testbed.training.fitness import Penalties, _guides
+    from testbed.training.fitness import _guides
     from testbed.training.run import GUIDES_FILE
 
     run = json.loads((guided_run / "run.json").read_text())["settings"]
