@@ -58,7 +58,8 @@ def _parser() -> ArgParser:
                         "clearance_margin_m=0.25; see testbed.training.fitness.Penalties)")
     p.add_argument("--guidance", action="append", default=[], metavar="NAME=VALUE",
                    help="change a guided run's guidance (repeatable; e.g. "
-                        "lookahead_clearance_m=2; see testbed.planning.guide.Guidance)")
+                        "lookahead_clearance_m=2, heed_below_plan_m=0.05, "
+                        "lookahead_on_plan=true; see testbed.planning.guide.Guidance)")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk-size may change)")

@@ -93,6 +93,70 @@ def test_on_the_way_in_a_robot_heeds_only_an_obstacle_nearer_than_its_target() -
     assert not np.allclose(cmd[0, 1], clear[0, 1]) and not np.allclose(cmd[0, 2], clear[0, 2])
 
 
+def test_with_heed_below_plan_a_robot_ignores_an_obstacle_its_path_already_passes() -> None:
+    """Robot i's path keeps 1.5 m at every sample; with a slack of 0.1 m, robots sensing
+    their obstacle 1.45 m and 2.0 m away ignore it (their plan passes it), one at 1.35 m
+    heeds it (it has drifted towards it), and one on its way in keeps the way-in rule (heeds
+    an obstacle nearer than its target whatever its path keeps). Without the setting all
+    four heed theirs; paths without their clearance are refused."""
+    import pytest
+
+    seen = []
+
+    class Spy:
+        def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
+            seen.append(heed)
+            return np.zeros(obs.position.shape)
+
+    line = _line_paths(4)
+    paths = RobotPaths(line.points, line.along, np.full(line.along.shape, 1.5))
+    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0], [19.5, 30.0]])
+    sensed = Observation(**{**_obs(pos).__dict__,
+                            "obstacle_distance": np.array([[1.45, 2.0, 1.35, 0.4]])})
+    GuidedGFS(Spy(), [paths], heed_below_plan_m=0.1)(sensed)  # type: ignore[arg-type]
+    GuidedGFS(Spy(), [paths])(sensed)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(seen[0], [[False, False, True, True]])
+    np.testing.assert_array_equal(seen[1], [[True, True, True, True]])
+    with pytest.raises(ValueError, match="clearance"):
+        GuidedGFS(Spy(), [line], heed_below_plan_m=0.1)  # type: ignore[arg-type]
+
+
+def _plain_clearance(world, xy: np.ndarray) -> float:  # noqa: ANN001
+    """The distance from a point to the nearest obstacle cell's rectangle or the map's edge,
+    cell by cell."""
+    t = world.tmap
+    ny, nx = t.traversable.shape
+    best = min(xy[0], xy[1], (nx - 1) * t.dx - xy[0], (ny - 1) * t.dy - xy[1])
+    for r, c in zip(*np.nonzero(~t.traversable), strict=True):
+        gx = max(abs(xy[0] - c * t.dx) - t.dx / 2, 0.0)
+        gy = max(abs(xy[1] - r * t.dy) - t.dy / 2, 0.0)
+        best = min(best, float(np.hypot(gx, gy)))
+    return best
+
+
+def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
+        write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """On a map with a ridge across it, a sample's clearance is its exact distance to the
+    nearest obstacle cell or the map's edge (a plain cell-by-cell reference); a world without
+    a plan gets +inf, so FIS2 heeds every obstacle on its straight lines."""
+    from testbed.control.guided import heeding
+
+    trav = np.zeros((61, 61))
+    trav[:, 30] = 3.0
+    np.save(tmp_path / "col.npy", trav)
+    flat_doc["terrain"] = {"source": "file", "path": "col.npy", "resolution_m": 0.5}
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    assert (~world.tmap.traversable).any()
+    x = np.array([2.0, 8.0, 12.3, 13.1, 17.5, 25.0])
+    pts = np.stack([np.column_stack([x, np.full(6, 12.2)]),
+                    np.column_stack([x, np.full(6, 29.0)])], axis=1)
+    got = heeding(RobotPaths.of(pts), world, planned=True).clearance
+    want = [[_plain_clearance(world, p) for p in row] for row in pts]
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    assert len(np.unique(np.round(got, 6))) > 4
+    assert np.isinf(heeding(RobotPaths.of(pts), world, planned=False).clearance).all()
+
+
 def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     """A wall between start and target with a gap off the straight line: guided along a plan
     that keeps the clearance the GFS was trained for (threshold + 0.5 m), the shipped GFS
@@ -195,10 +259,13 @@ def _wiggly(rng: np.random.Generator, m: int, n: int) -> RobotPaths:
 def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
     rng = np.random.default_rng(3)
     paths = [_wiggly(rng, m, 4) for m in (120, 40, 300)]
-    for lookahead, clearance in ((0.7, 0.0), (4.0, 0.0), (9.0, 0.0), (4.0, 2.0)):
+    for lookahead, clearance, on_plan in ((0.7, 0.0, False), (4.0, 0.0, False),
+                                          (9.0, 0.0, False), (4.0, 2.0, False),
+                                          (4.0, 0.0, True), (9.0, 2.0, True)):
         ctrl = GuidedGFS(_reactive(), paths, lookahead_m=lookahead,
-                         lookahead_clearance_m=clearance)
-        ref = _LoopReference(paths, lookahead, ctrl.relocate_m, clearance)
+                         lookahead_clearance_m=clearance, lookahead_on_plan=on_plan)
+        ref = _LoopReference([RobotPaths(p.points, p.plan_along()) for p in paths]
+                             if on_plan else paths, lookahead, ctrl.relocate_m, clearance)
         pos = np.zeros((3, 4, 2))
         for step in range(200):
             live = np.flatnonzero(rng.random(3) < 0.8) if step % 7 else np.arange(3)
@@ -215,6 +282,30 @@ def test_batched_look_ups_equal_the_plain_loop_exactly() -> None:
                               time_s=np.zeros(live.size))
             np.testing.assert_array_equal(ctrl.targets(obs),
                                           ref.targets(live, pos[live], sensed))
+
+
+def test_on_the_plan_the_look_ahead_is_the_farthest_robots_and_every_robots_alike() -> None:
+    """The team turns about robot 0 (which stays put) and then drives on: along the plan,
+    every robot's distance is robot 2's (the farthest from the pivot), so robots at the same
+    place aim at the same pose; along its own path robot 0 would aim past the turn."""
+    yaw = np.linspace(0.0, np.pi / 2, 9)
+    offsets = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
+    turn = np.stack([[[np.cos(a) * x - np.sin(a) * y, np.sin(a) * x + np.cos(a) * y]
+                      for x, y in offsets] for a in yaw])
+    drive = turn[-1] + np.arange(1, 11)[:, None, None] * np.array([0.0, 1.0])
+    paths = RobotPaths.of(np.concatenate([turn, drive]))
+    shared = paths.plan_along()
+    arc = 2.0 * 2 * np.sin(np.pi / 32)  # robot 2's chord per step of the turn
+    np.testing.assert_allclose(shared[:9, 0], np.arange(9) * arc)
+    np.testing.assert_allclose(shared[9:, 0], 8 * arc + np.arange(1, 11))
+    assert (shared == shared[:, :1]).all()
+    np.testing.assert_allclose(paths.along[:, 2], shared[:, 2])  # the farthest robot's own
+    on_plan = GuidedGFS(_reactive(), [paths], lookahead_m=2.0, lookahead_on_plan=True)
+    own = GuidedGFS(_reactive(), [paths], lookahead_m=2.0)
+    start = _obs(turn[0])
+    k = int(np.searchsorted(shared[:, 0], 2.0))  # the first sample 2 m along the plan
+    np.testing.assert_allclose(on_plan.targets(start)[0], paths.points[k])
+    np.testing.assert_allclose(own.targets(start)[0, 0], paths.points[10, 0])  # past the turn
 
 
 def test_a_sensing_fault_on_the_target_reaches_the_look_ahead_target() -> None:

@@ -142,6 +142,9 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
     for extra, message in ((["--guidance", "lookahead_m=0"], "'lookahead_m' must be"),
                            (["--guidance", "look=1"], "NAME one of margin_m"),
                            (["--guidance", "headings=2.5"], "'headings' must be an integer"),
+                           (["--guidance", "heed_below_plan_m=-0.1"],
+                            "the value must be a finite number >= 0"),
+                           (["--guidance", "lookahead_on_plan=2"], "must be true or false"),
                            (["--mode", "reactive", "--scenarios", "train-1", "--guidance",
                              "lookahead_m=2"], "--guidance is for a guided run"),
                            (["--mode", "reactive", "--scenarios", "train-1", "--penalty",
@@ -151,6 +154,57 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
         assert len(err) == 1 and message in err[0], err
     assert train_cli.main(["--resume", str(out), "--guidance", "lookahead_m=3"]) == 2
     assert "--guidance cannot change a run being resumed" in capsys.readouterr().err
+
+
+def test_the_two_guidance_rules_are_off_by_default_and_switch_on_by_name() -> None:
+    """``heed_below_plan_m=S`` and ``lookahead_on_plan=true`` (or 1) switch the rules on;
+    ``none`` and ``false`` (or 0) give the default, a file without them."""
+    from testbed.training.fitness import parse_guidance
+
+    assert parse_guidance(()) == Guidance() == Guidance.from_dict({})
+    assert Guidance().heed_below_plan_m is None and not Guidance().lookahead_on_plan
+    on = parse_guidance(["heed_below_plan_m=0.05", "lookahead-on-plan=True"])
+    assert on == Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
+    assert parse_guidance(["lookahead_on_plan=1", "heed_below_plan_m=none"]) == Guidance(
+        lookahead_on_plan=True)
+    assert parse_guidance(["lookahead_on_plan=0"]) == Guidance()
+
+
+def test_training_drives_the_guidance_rules_as_its_controller_file_does(
+        tmp_path: Path) -> None:
+    """A run with both rules records them, and its training episodes (the stored plans, the
+    clearance read on each map, the look-ahead along the plan) are step for step those of its
+    controller file bound to the same maps (which plans them anew); without either rule they
+    differ."""
+    from dataclasses import replace
+
+    from testbed.episodes.runner import run_episodes
+    from testbed.training.run import GUIDES_FILE
+
+    out = tmp_path / "rules"
+    assert _guided(out, 2, "--guidance", "heed_below_plan_m=0.05",
+                   "--guidance", "lookahead_on_plan=true") == 0
+    doc = json.loads((out / "controller.json").read_text())
+    run = json.loads((out / "run.json").read_text())["settings"]
+    want = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
+    assert doc["guidance"] == run["guidance"] == want.to_dict()
+    guidance = Guidance.from_dict(doc["guidance"])
+    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic", guidance=guidance,
+                            guides=str(out / GUIDES_FILE), map_cap=run["map_cap"],
+                            penalties=Penalties.recorded(run["penalties"]))
+    worlds, trained = obj.episodes(np.array(doc["genome"]))
+    ctrl = load_controller(str(out / "controller.json"))[0]
+    assert isinstance(ctrl, GuidedController) and ctrl.guidance == want
+    loaded = run_episodes(worlds, ctrl, "kinematic", stall=obj.stall)
+    for a, b in zip(trained, loaded, strict=True):
+        assert a.reason == b.reason
+        np.testing.assert_array_equal(a.robot_pos, b.robot_pos)
+    for change in ({"heed_below_plan_m": None}, {"lookahead_on_plan": False}):
+        plain = run_episodes(worlds, replace(ctrl, guidance=replace(guidance, **change)),
+                             "kinematic", stall=obj.stall)
+        assert any(a.robot_pos.shape != c.robot_pos.shape
+                   or not np.allclose(a.robot_pos, c.robot_pos)
+                   for a, c in zip(trained, plain, strict=True)), change
 
 
 def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN001

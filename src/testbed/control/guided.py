@@ -7,11 +7,17 @@ path it is (the nearest path point within a window ahead of where it was, so tha
 passing near itself does not make it jump), and its FIS1 target is the point ``lookahead_m``
 further along (or less, near an obstacle, with ``lookahead_clearance_m``: the look-ahead
 shrinks with the robot's own sensed obstacle distance); once that reaches the path's end,
-its target is its real target. FIS2 still
+its target is its real target (with ``lookahead_on_plan``, the look-ahead is measured along
+the plan, the same for every robot, so that in a turn every robot aims at its vertex of the
+same future pose of the object rather than each at a point of its own path). FIS2 still
 avoids the nearest obstacle, except on the way in: a robot whose target is its real one heeds
 an obstacle only if it is nearer than that target. (Without this rule, teams stopped 0.2-0.5 m
 short of targets that lie near obstacles, held where four robots' FIS1 and FIS2 terms
-cancelled: 6 of 100 benchmark maps.) A robot that finds itself more than ``relocate_m`` from
+cancelled: 6 of 100 benchmark maps.) With ``heed_below_plan_m`` set, FIS2 also ignores an
+obstacle that its plan already passes: one no nearer than the robot's own path keeps at its
+place, less that slack (each robot holds the map, so it knows its path's clearance), so that
+in a tight passage FIS1 keeps the robot on its path and FIS2 acts only when it drifts towards
+an obstacle. A robot that finds itself more than ``relocate_m`` from
 its path finds its place on the whole path again, from where it is, without asking the others.
 
 `GuidedController` is what a guided controller file loads to: the GFS and its `Guidance`;
@@ -22,7 +28,7 @@ an episode runner binds it to its worlds (`GuidedController.bind`), which plans 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING
 
@@ -31,10 +37,12 @@ from scipy.spatial import cKDTree
 
 from testbed.control.gfs import GFSController
 from testbed.control.sensing import Observation, relative_angle, wrap_angle
-from testbed.planning.guide import Guidance, guide_points
+from testbed.planning.guide import Guidance, guide_plan, guide_points
+from testbed.terrain.clearance import ClearanceField
 
 if TYPE_CHECKING:
     from testbed.sim.world import World
+    from testbed.terrain.traversability import TraversabilityMap
 
 _WINDOW_M = 6.0  # how far ahead along its path a robot looks for its place [m]
 SPACING_M = 0.25  # a guided robot's path is thinned to samples this far apart [m]
@@ -48,10 +56,13 @@ class RobotPaths:
     Attributes:
         points: (M, N, 2) robot positions along the plan in [m].
         along: (M, N) distance along each robot's path in [m].
+        clearance: (M, N) each sample's distance from the nearest obstacle or map edge in
+            [m] (`with_clearance`), or None where not measured.
     """
 
     points: np.ndarray = field(repr=False)
     along: np.ndarray = field(repr=False)
+    clearance: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, points: np.ndarray, spacing_m: float = 0.0) -> RobotPaths:
@@ -67,6 +78,20 @@ class RobotPaths:
         seg = np.hypot(steps[..., 0], steps[..., 1])
         return cls(points, np.concatenate([np.zeros((1, points.shape[1])),
                                            np.cumsum(seg, axis=0)]))
+
+    def with_clearance(self, tmap: TraversabilityMap) -> RobotPaths:
+        """These paths with each sample's clearance on a map (the exact distance the robots
+        sense, `testbed.terrain.clearance.ClearanceField`)."""
+        _, d = ClearanceField([tmap]).query(self.points.reshape(1, -1, 2))
+        return RobotPaths(self.points, self.along, d.reshape(self.along.shape))
+
+    def plan_along(self) -> np.ndarray:
+        """(M, N) the distance along the plan at each sample, the same for every robot: the
+        farthest-travelling robot's, step by step (so that where the team turns, every
+        robot's look-ahead reaches the same pose of the plan)."""
+        step = np.diff(self.along, axis=0).max(axis=1, initial=0.0)
+        shared = np.concatenate([[0.0], np.cumsum(step)])
+        return np.repeat(shared[:, None], self.along.shape[1], axis=1)
 
     @cached_property
     def _trees(self) -> list[cKDTree]:
@@ -84,6 +109,15 @@ class RobotPaths:
         polyline, to within ``DENSE_M / 2``), from (T, N, >=2) positions in [m]."""
         return np.column_stack([tree.query(positions[:, i, :2])[0]
                                 for i, tree in enumerate(self._trees)])
+
+
+def heeding(paths: RobotPaths, world: World, planned: bool) -> RobotPaths:
+    """The paths with the clearance that ``heed_below_plan_m`` reads: its samples' on the
+    world's map, or +inf where there is no plan (each robot's straight line, which may cross
+    obstacles: FIS2 then heeds every obstacle)."""
+    if planned:
+        return paths.with_clearance(world.tmap)
+    return replace(paths, clearance=np.full(paths.along.shape, np.inf))
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +139,11 @@ class GuidedGFS:
             is ``lookahead_m * d_o / lookahead_clearance_m``, in [m]; 0: always
             ``lookahead_m``.
         relocate_m: Farther than this from its path, a robot finds its place anew, in [m].
+        heed_below_plan_m: FIS2 heeds only an obstacle nearer than the robot's own path
+            keeps at its place by more than this, in [m] (the paths need their
+            ``clearance``); None: every obstacle.
+        lookahead_on_plan: Measure the look-ahead (and the window of a robot's place)
+            along the plan (`RobotPaths.plan_along`), not along each robot's own path.
     """
 
     gfs: GFSController
@@ -112,8 +151,11 @@ class GuidedGFS:
     lookahead_m: float = 4.0
     lookahead_clearance_m: float = 0.0
     relocate_m: float = 3.0
+    heed_below_plan_m: float | None = None
+    lookahead_on_plan: bool = False
     name: str = "gfs-guided"
     _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
+    _clear: np.ndarray = field(init=False, repr=False)  # (E, M, N) the samples' clearance
     _points: np.ndarray = field(init=False, repr=False)  # (E, M, N, 2), the last repeated
     _along: np.ndarray = field(init=False, repr=False)  # (E, M, N), +inf beyond a path's end
     _last: np.ndarray = field(init=False, repr=False)  # (E,) each path's last sample
@@ -124,19 +166,27 @@ class GuidedGFS:
         m = max((len(p.along) for p in self.paths), default=1)
         points = np.zeros((len(self.paths), m, n, 2))
         along = np.full((len(self.paths), m, n), np.inf)
+        clear = np.full((len(self.paths), m, n), np.inf)
+        if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
+            raise ValueError("heed_below_plan_m needs the paths' clearance "
+                             "(RobotPaths.with_clearance)")
         reach = max(_WINDOW_M, self.lookahead_m)
         span = 1
         for e, p in enumerate(self.paths):
             k = len(p.along)
             points[e, :k], points[e, k:] = p.points, p.points[-1]
-            along[e, :k] = p.along
-            for i in range(p.along.shape[1]):
-                ends = np.searchsorted(p.along[:, i], p.along[:, i] + reach, side="right")
+            a = p.plan_along() if self.lookahead_on_plan else p.along
+            along[e, :k] = a
+            if p.clearance is not None:
+                clear[e, :k], clear[e, k:] = p.clearance, p.clearance[-1]
+            for i in range(a.shape[1]):
+                ends = np.searchsorted(a[:, i], a[:, i] + reach, side="right")
                 span = max(span, int((ends - np.arange(k)).max()) + 1)
         put = object.__setattr__
         put(self, "_place", np.zeros((len(self.paths), n), dtype=np.intp))
         put(self, "_points", points)
         put(self, "_along", along)
+        put(self, "_clear", clear)
         put(self, "_last", np.array([len(p.along) - 1 for p in self.paths], dtype=np.intp))
         put(self, "_span", span)
 
@@ -204,7 +254,19 @@ class GuidedGFS:
             angle = wrap_angle(angle + obs.target_error[..., 1])
         guided = Observation(**{**obs.__dict__, "target": tgt, "target_distance": dist,
                                 "target_angle": angle})
-        return self.gfs(guided, heed=~at_end | (obs.obstacle_distance <= dist))
+        return self.gfs(guided, heed=self._heed(obs, dist, at_end))
+
+    def _heed(self, obs: Observation, dist: np.ndarray, at_end: np.ndarray) -> np.ndarray:
+        """(B, N) whether each robot's FIS2 heeds its obstacle: on the way in, only one
+        nearer than its target; before, with ``heed_below_plan_m``, only one nearer than its
+        path keeps at its place (`_look` has just set it) by more than that."""
+        heed = ~at_end | (obs.obstacle_distance <= dist)
+        if self.heed_below_plan_m is None:
+            return heed
+        e = np.asarray(obs.episode, dtype=np.intp)
+        n = obs.position.shape[1]
+        keeps = self._clear[e[:, None], self._place[e], np.arange(n)[None, :]]
+        return heed & (at_end | (obs.obstacle_distance < keeps - self.heed_below_plan_m))
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,9 +284,15 @@ class GuidedController:
 
     def bind(self, worlds: Sequence[World]) -> GuidedGFS:
         """The controller for a batch of episodes, one per world, each on its world's plan."""
-        return GuidedGFS(self.gfs, [RobotPaths.of(guide_points(w, self.guidance), SPACING_M)
-                                    for w in worlds], lookahead_m=self.guidance.lookahead_m,
-                         lookahead_clearance_m=self.guidance.lookahead_clearance_m)
+        g = self.guidance
+        paths = [RobotPaths.of(guide_points(w, g), SPACING_M) for w in worlds]
+        if g.heed_below_plan_m is not None:
+            paths = [heeding(p, w, guide_plan(w, g) is not None)
+                     for p, w in zip(paths, worlds, strict=True)]
+        return GuidedGFS(self.gfs, paths, lookahead_m=g.lookahead_m,
+                         lookahead_clearance_m=g.lookahead_clearance_m,
+                         heed_below_plan_m=g.heed_below_plan_m,
+                         lookahead_on_plan=g.lookahead_on_plan)
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """Not callable before `bind` (the episode runner binds it)."""

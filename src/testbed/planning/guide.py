@@ -39,6 +39,14 @@ class Guidance:
             look-ahead shrinks in proportion (``lookahead_m * d_o / lookahead_clearance_m``),
             so that it tracks its path more tightly in a narrow place, in [m]; 0 (the
             default): the same look-ahead everywhere.
+        heed_below_plan_m: With a number s, a robot's FIS2 ignores an obstacle that its plan
+            already passes: one no nearer than the robot's own path keeps at its place, less
+            s (`testbed.control.guided`), in [m]; None (the default): FIS2 heeds every
+            obstacle.
+        lookahead_on_plan: Measure the look-ahead along the plan (the farthest-travelling
+            robot's distance, the same for every robot), so that where the team turns every
+            robot aims at its vertex of the same future pose; False (the default): along
+            each robot's own path.
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
     """
@@ -47,13 +55,22 @@ class Guidance:
     margin_weight: float = 10.0
     lookahead_m: float = 4.0
     lookahead_clearance_m: float = 0.0
+    heed_below_plan_m: float | None = None
+    lookahead_on_plan: bool = False
     spacing_m: float = 1.0
     headings: int = 32
 
     def __post_init__(self) -> None:
+        if not isinstance(self.lookahead_on_plan, bool):
+            raise ValueError(f"guidance 'lookahead_on_plan' must be true or false, got "
+                             f"{self.lookahead_on_plan!r}")
         for f in fields(self):
+            if f.name == "lookahead_on_plan" or (f.name == "heed_below_plan_m"
+                                                 and self.heed_below_plan_m is None):
+                continue
             value = finite_number(getattr(self, f.name))
-            zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m")
+            zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m",
+                              "heed_below_plan_m")
             if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "

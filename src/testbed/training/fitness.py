@@ -44,12 +44,12 @@ import numpy as np
 from testbed._io import atomic_write_bytes
 from testbed.control.genome import Universes
 from testbed.control.gfs import GFSController
-from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
+from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths, heeding
 from testbed.episodes.metrics import path_lengths
 from testbed.episodes.result import EpisodeResult, StallRule
 from testbed.episodes.runner import run_episodes
 from testbed.errors import RunError, SettingError, finite_number
-from testbed.planning.guide import Guidance, guide_points
+from testbed.planning.guide import Guidance, guide_plan, guide_points
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import World, build_world
 from testbed.training.ga.config import Evaluation
@@ -119,13 +119,30 @@ def parse_penalties(items: tuple[str, ...] | list[str]) -> Penalties:
     return Penalties(**_name_values("penalty", items, [f.name for f in fields(Penalties)]))
 
 
+_GUIDANCE_FLAGS = ("lookahead_on_plan",)
+
+
 def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
-    """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields).
+    """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields;
+    ``lookahead_on_plan=true|false``, ``heed_below_plan_m=none`` for its default, off).
 
     Raises:
         SettingError: For an unknown name or a value `Guidance` refuses.
     """
-    values = _name_values("guidance", items, [f.name for f in fields(Guidance)])
+    flags: dict[str, bool | None] = {}
+    rest = []
+    for item in items:
+        name, _, text = item.partition("=")
+        name, text = name.strip().replace("-", "_"), text.strip().lower()
+        if name in _GUIDANCE_FLAGS:  # a yes-or-no setting: NAME=true|false (or 1|0)
+            if text not in ("true", "1", "false", "0"):
+                raise SettingError(f"--guidance {item!r}: the value must be true or false")
+            flags[name] = text in ("true", "1")
+        elif name == "heed_below_plan_m" and text == "none":
+            flags[name] = None
+        else:
+            rest.append(item)
+    values = {**_name_values("guidance", rest, [f.name for f in fields(Guidance)]), **flags}
     try:
         return Guidance.from_dict(values)  # it also takes a whole-number float for headings
     except ValueError as exc:
@@ -172,6 +189,9 @@ def normalized_terms(terms: dict[str, float], plan_length_m: float, cap: float
 
 _WORLDS: dict[tuple[str, ...], list[World]] = {}
 _GUIDES: dict[tuple[str, tuple[str, ...]], list[RobotPaths]] = {}
+_PLANNED_OF: dict[tuple[str, tuple[str, ...]], list[bool]] = {}
+_HEEDING: dict[tuple[str, tuple[str, ...]], list[RobotPaths]] = {}
+_PLANNED = "_planned"  # a guides file's flag of a scenario: whether its map has a plan
 
 
 def _guide_key(scenario: str) -> str:
@@ -184,8 +204,11 @@ def write_guides(worlds: Sequence[World], guidance: Guidance, scenarios: Sequenc
     """Plan every world (`testbed.planning.guide`) and store its robot paths in an .npz,
     under its scenario's path (as `scenario_paths` gives it)."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{_guide_key(s): guide_points(w, guidance)
-                                for s, w in zip(scenarios, worlds, strict=True)})
+    arrays = {}
+    for s, w in zip(scenarios, worlds, strict=True):
+        arrays[_guide_key(s)] = guide_points(w, guidance)
+        arrays[_guide_key(s) + _PLANNED] = np.array(guide_plan(w, guidance) is not None)
+    np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -201,10 +224,26 @@ def _guides(path: str, scenarios: tuple[str, ...]) -> list[RobotPaths]:
             with np.load(path) as z:
                 _GUIDES[key] = [RobotPaths.of(np.asarray(z[_guide_key(s)], dtype=float),
                                               SPACING_M) for s in scenarios]
+                # a file from before the flag: a plan has more samples than a straight line
+                _PLANNED_OF[key] = [bool(z[_guide_key(s) + _PLANNED])
+                                    if _guide_key(s) + _PLANNED in z.files
+                                    else len(p.along) > 2
+                                    for s, p in zip(scenarios, _GUIDES[key], strict=True)]
         except (OSError, ValueError, KeyError, EOFError) as exc:
             raise RunError(f"{path}: unreadable plans of the training maps ({exc}); delete "
                            "it and resume to plan them again") from None
     return _GUIDES[key]
+
+
+def _heeding(path: str, scenarios: tuple[str, ...], worlds: list[World]) -> list[RobotPaths]:
+    """The stored guides with the clearance that ``heed_below_plan_m`` reads, once per
+    process."""
+    key = (path, scenarios)
+    if key not in _HEEDING:
+        paths = _guides(path, scenarios)
+        _HEEDING[key] = [heeding(p, w, planned) for p, w, planned
+                         in zip(paths, worlds, _PLANNED_OF[key], strict=True)]
+    return _HEEDING[key]
 
 
 def _worlds(paths: tuple[str, ...]) -> list[World]:
@@ -281,10 +320,14 @@ class TrainingObjective:
             batch = [worlds[j] for _ in range(n_g) for j in group]
             ctrl = GFSController(np.repeat(g, len(group), axis=0), self.universes)
             if self.guidance is not None:
-                paths = self._paths()
+                gd = self.guidance
+                paths = self._paths() if gd.heed_below_plan_m is None else \
+                    _heeding(self.guides, self.scenarios, worlds)  # type: ignore[arg-type]
                 ctrl = GuidedGFS(ctrl, [paths[j] for _ in range(n_g) for j in group],
-                                 lookahead_m=self.guidance.lookahead_m,
-                                 lookahead_clearance_m=self.guidance.lookahead_clearance_m)
+                                 lookahead_m=gd.lookahead_m,
+                                 lookahead_clearance_m=gd.lookahead_clearance_m,
+                                 heed_below_plan_m=gd.heed_below_plan_m,
+                                 lookahead_on_plan=gd.lookahead_on_plan)
             done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
                                 energy=bool(self.penalties.energy_per_kj))
             for i, result in enumerate(done):
