@@ -96,9 +96,9 @@ def test_on_the_way_in_a_robot_heeds_only_an_obstacle_nearer_than_its_target() -
 def test_with_heed_below_plan_a_robot_ignores_an_obstacle_its_path_already_passes() -> None:
     """Robot i's path keeps 1.5 m at every sample; with a slack of 0.1 m, robots sensing
     their obstacle 1.45 m and 2.0 m away ignore it (their plan passes it), one at 1.35 m
-    heeds it (it has drifted towards it), and one on its way in keeps the way-in rule (heeds
-    an obstacle nearer than its target whatever its path keeps). Without the setting all
-    four heed theirs; paths without their clearance are refused."""
+    heeds it (it has drifted towards it), and one on its way in keeps the way-in rule: it
+    heeds an obstacle 2.0 m away, nearer than its target 3 m away, whatever its path keeps.
+    Without the setting all four heed theirs; paths without their clearance are refused."""
     import pytest
 
     seen = []
@@ -110,9 +110,9 @@ def test_with_heed_below_plan_a_robot_ignores_an_obstacle_its_path_already_passe
 
     line = _line_paths(4)
     paths = RobotPaths(line.points, line.along, np.full(line.along.shape, 1.5))
-    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0], [19.5, 30.0]])
+    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0], [17.0, 30.0]])
     sensed = Observation(**{**_obs(pos).__dict__,
-                            "obstacle_distance": np.array([[1.45, 2.0, 1.35, 0.4]])})
+                            "obstacle_distance": np.array([[1.45, 2.0, 1.35, 2.0]])})
     GuidedGFS(Spy(), [paths], heed_below_plan_m=0.1)(sensed)  # type: ignore[arg-type]
     GuidedGFS(Spy(), [paths])(sensed)  # type: ignore[arg-type]
     np.testing.assert_array_equal(seen[0], [[False, False, True, True]])

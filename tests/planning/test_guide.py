@@ -63,6 +63,13 @@ def test_without_any_plan_each_robot_drives_its_straight_line(
     pts = guide_points(world, Guidance())
     np.testing.assert_array_equal(pts, np.stack([world.start_positions(),
                                                  world.scenario.team.target]))
+    # with the heed rule, FIS2 still heeds every obstacle on those straight lines
+    from testbed.control.files import load_controller, reactive_controller_path
+    from testbed.control.guided import GuidedController
+
+    gfs = load_controller(str(reactive_controller_path()))[0]
+    bound = GuidedController(gfs, Guidance(heed_below_plan_m=0.05)).bind([world])
+    assert bound.paths[0].clearance is not None and np.isinf(bound.paths[0].clearance).all()
     assert np.hypot(*np.diff(pts, axis=0).T).sum() == pytest.approx(4 * 20.0)
 
 
