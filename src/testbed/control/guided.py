@@ -161,6 +161,15 @@ class GuidedGFS:
     _last: np.ndarray = field(init=False, repr=False)  # (E,) each path's last sample
     _span: int = field(init=False, repr=False)
 
+    @classmethod
+    def steered(cls, gfs: GFSController, paths: Sequence[RobotPaths],
+                guidance: Guidance) -> GuidedGFS:
+        """The GFS on these paths, steering as a `Guidance` says (its look-ahead and rules)."""
+        return cls(gfs, paths, lookahead_m=guidance.lookahead_m,
+                   lookahead_clearance_m=guidance.lookahead_clearance_m,
+                   heed_below_plan_m=guidance.heed_below_plan_m,
+                   lookahead_on_plan=guidance.lookahead_on_plan)
+
     def __post_init__(self) -> None:
         n = max((p.points.shape[1] for p in self.paths), default=0)
         m = max((len(p.along) for p in self.paths), default=1)
@@ -289,10 +298,7 @@ class GuidedController:
         if g.heed_below_plan_m is not None:
             paths = [heeding(p, w, guide_plan(w, g) is not None)
                      for p, w in zip(paths, worlds, strict=True)]
-        return GuidedGFS(self.gfs, paths, lookahead_m=g.lookahead_m,
-                         lookahead_clearance_m=g.lookahead_clearance_m,
-                         heed_below_plan_m=g.heed_below_plan_m,
-                         lookahead_on_plan=g.lookahead_on_plan)
+        return GuidedGFS.steered(self.gfs, paths, g)
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """Not callable before `bind` (the episode runner binds it)."""

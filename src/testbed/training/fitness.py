@@ -323,11 +323,8 @@ class TrainingObjective:
                 gd = self.guidance
                 paths = self._paths() if gd.heed_below_plan_m is None else \
                     _heeding(self.guides, self.scenarios, worlds)  # type: ignore[arg-type]
-                ctrl = GuidedGFS(ctrl, [paths[j] for _ in range(n_g) for j in group],
-                                 lookahead_m=gd.lookahead_m,
-                                 lookahead_clearance_m=gd.lookahead_clearance_m,
-                                 heed_below_plan_m=gd.heed_below_plan_m,
-                                 lookahead_on_plan=gd.lookahead_on_plan)
+                ctrl = GuidedGFS.steered(ctrl, [paths[j] for _ in range(n_g) for j in group],
+                                         gd)
             done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
                                 energy=bool(self.penalties.energy_per_kj))
             for i, result in enumerate(done):
