@@ -60,6 +60,12 @@ def _parser() -> ArgParser:
                    help="change a guided run's guidance (repeatable; e.g. "
                         "lookahead_clearance_m=2, heed_below_plan_m=0.05, "
                         "lookahead_on_plan=true; see testbed.planning.guide.Guidance)")
+    p.add_argument("--run-guidance", action="append", default=[], metavar="NAME=VALUE",
+                   help="change how the controller file a guided run writes steers "
+                        "(repeatable; lookahead_m, lookahead_clearance_m, heed_below_plan_m, "
+                        "lookahead_on_plan); by default it steers as trained, with the two "
+                        "run-time rules heed_below_plan_m=0.05 and lookahead_on_plan=true "
+                        "where the training left them off (testbed.training.steering)")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk-size may change)")
@@ -82,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
             physics=args.physics, executor=args.executor, workers=args.workers,
             population=args.population, generations=args.generations, stall=args.stall,
             seed=args.seed, chunk_size=args.chunk_size, init=args.init,
-            penalties=tuple(args.penalty), guidance=tuple(args.guidance), resume=args.resume,
+            penalties=tuple(args.penalty), guidance=tuple(args.guidance),
+            run_guidance=tuple(args.run_guidance), resume=args.resume,
             out=args.out)
         # a polite kill (SIGTERM, as from a cluster's scheduler) stops like Ctrl-C: the workers
         # are shut down and the last checkpoint stays valid

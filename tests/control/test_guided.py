@@ -201,10 +201,11 @@ def test_a_guided_controller_file_steers_with_its_look_ahead_rule(tmp_path) -> N
 
     shipped = models_dir() / GUIDED_FILE
     doc = json.loads(shipped.read_text())
-    assert "lookahead_clearance_m" not in doc["guidance"]
-    assert load_controller(str(shipped))[0].guidance.lookahead_clearance_m == 0
-    doc["guidance"]["lookahead_clearance_m"] = 2.5
+    del doc["guidance"]["lookahead_clearance_m"]
     path = tmp_path / "c.json"
+    path.write_text(json.dumps(doc))
+    assert load_controller(str(path))[0].guidance.lookahead_clearance_m == 0
+    doc["guidance"]["lookahead_clearance_m"] = 2.5
     path.write_text(json.dumps(doc))
     ctrl = load_controller(str(path))[0]
     world = build_world(load_scenario(scenarios_dir() / "train-1.toml"))

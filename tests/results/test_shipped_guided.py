@@ -16,9 +16,11 @@ from testbed.control.files import GUIDED_FILE, default_controller_path, load_con
 from testbed.control.guided import GuidedController
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
+from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
 from testbed.training.fitness import Penalties
+from testbed.training.steering import parse_guidance, run_guidance
 
 from _support import PAPER_SCENARIOS, REPO, SCENARIO_DIR
 
@@ -37,6 +39,17 @@ def test_the_guided_gfs_was_trained_with_the_default_penalties() -> None:
     """Change a default of `Penalties` and this fails: the main job's file must be remade."""
     recorded = json.loads(SHIPPED.read_text())["training"]["penalties"]
     assert Penalties.recorded(recorded) == Penalties()
+
+
+def test_the_guided_gfs_is_what_the_default_training_writes() -> None:
+    """Trained with the default guidance, and steering with the run-time rules added as the
+    default training adds them: change either default and this fails."""
+    doc = json.loads(SHIPPED.read_text())
+    trained = Guidance.from_dict(doc["training"]["guidance"])
+    assert trained == parse_guidance(())
+    assert Guidance.from_dict(doc["guidance"]) == run_guidance(trained)
+    assert doc["training"]["run_guidance"] == doc["guidance"]
+    assert load_controller(str(SHIPPED))[0].guidance.heed_below_plan_m == 0.05
 
 
 @pytest.fixture(scope="module")

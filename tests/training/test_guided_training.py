@@ -12,6 +12,7 @@ import pytest
 from testbed import train as train_cli
 from testbed.control.files import load_controller
 from testbed.control.guided import GuidedController
+from testbed.errors import SettingError
 from testbed.planning.guide import Guidance
 from testbed.training.fitness import Penalties, TrainingObjective, normalized_terms
 
@@ -52,9 +53,12 @@ def test_guided_training_writes_a_guided_controller(guided_run: Path) -> None:
     doc = json.loads((guided_run / "controller.json").read_text())
     tr = doc["training"]
     assert tr["mode"] == "guided" and tr["maps"] == [20000, 20001, 20002, 20003]
-    assert doc["guidance"] == Guidance().to_dict()
+    # trained without the run-time rules, and its file steers with them
+    assert tr["guidance"] == Guidance().to_dict()
+    steers = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
+    assert doc["guidance"] == tr["run_guidance"] == steers.to_dict()
     ctrl, _ = load_controller(str(guided_run / "controller.json"))
-    assert isinstance(ctrl, GuidedController)
+    assert isinstance(ctrl, GuidedController) and ctrl.guidance == steers
     np.testing.assert_array_equal(ctrl.gfs.genomes[0], doc["genome"])
     # per map: a path as long as its plan scores 1, so the path term is near the map count
     assert 3.0 < doc["fitness_terms"]["path_length"] < 4.0 * 3.0
@@ -115,12 +119,24 @@ def test_the_tracking_term_is_each_robots_mean_distance_from_its_path(guided_run
 
 def test_a_resumed_guided_run_ends_where_an_uninterrupted_one_does(guided_run: Path,
                                                                    tmp_path: Path) -> None:
-    part = tmp_path / "part"
+    """Also for a run begun before the run-time rules (its run.json has no run_guidance):
+    it writes its file as trained, as it would have then."""
+    import shutil
+
+    part, old = tmp_path / "part", tmp_path / "old"
     assert _guided(part, 2) == 0  # stage 1: 1 generation, stage 2: 1
-    assert train_cli.main(["--resume", str(part), "--generations", "3"]) == 0
+    shutil.copytree(part, old)
+    run_file = old / "run.json"
+    doc = json.loads(run_file.read_text())
+    del doc["settings"]["run_guidance"]
+    run_file.write_text(json.dumps(doc))
     whole = json.loads((guided_run / "controller.json").read_text())
-    resumed = json.loads((part / "controller.json").read_text())
-    assert resumed["genome"] == whole["genome"] and resumed["fitness"] == whole["fitness"]
+    for run, steers in ((part, whole["guidance"]), (old, Guidance().to_dict())):
+        assert train_cli.main(["--resume", str(run), "--generations", "3"]) == 0
+        resumed = json.loads((run / "controller.json").read_text())
+        assert resumed["genome"] == whole["genome"] and resumed["fitness"] == whole["fitness"]
+        assert resumed["guidance"] == steers
+    assert whole["guidance"] != Guidance().to_dict()
 
 
 def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
@@ -131,11 +147,12 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
     assert _guided(out, 3, "--guidance", "lookahead_clearance_m=3",
                    "--guidance", "lookahead-m=2.5") == 0
     want = {**Guidance().to_dict(), "lookahead_clearance_m": 3.0, "lookahead_m": 2.5}
+    steers = {**want, "heed_below_plan_m": 0.05, "lookahead_on_plan": True}
     doc = json.loads((out / "controller.json").read_text())
-    assert doc["guidance"] == want
+    assert doc["training"]["guidance"] == want and doc["guidance"] == steers
     assert json.loads((out / "run.json").read_text())["settings"]["guidance"] == want
     ctrl, _ = load_controller(str(out / "controller.json"))
-    assert ctrl.guidance == Guidance(**want)
+    assert ctrl.guidance == Guidance(**steers)
     default = json.loads((guided_run / "controller.json").read_text())
     assert doc["fitness"] != default["fitness"]
     capsys.readouterr()
@@ -145,6 +162,10 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
                            (["--guidance", "heed_below_plan_m=-0.1"],
                             "the value must be a finite number >= 0"),
                            (["--guidance", "lookahead_on_plan=2"], "must be true or false"),
+                           (["--run-guidance", "margin_m=1"], "NAME one of lookahead_m"),
+                           (["--run-guidance", "lookahead_m=0"], "'lookahead_m' must be"),
+                           (["--mode", "reactive", "--scenarios", "train-1", "--run-guidance",
+                             "lookahead_m=2"], "--run-guidance is for a guided run"),
                            (["--mode", "reactive", "--scenarios", "train-1", "--guidance",
                              "lookahead_m=2"], "--guidance is for a guided run"),
                            (["--mode", "reactive", "--scenarios", "train-1", "--penalty",
@@ -154,12 +175,52 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
         assert len(err) == 1 and message in err[0], err
     assert train_cli.main(["--resume", str(out), "--guidance", "lookahead_m=3"]) == 2
     assert "--guidance cannot change a run being resumed" in capsys.readouterr().err
+    assert train_cli.main(["--resume", str(out), "--run-guidance", "lookahead_m=3"]) == 2
+    assert "--run-guidance cannot change a run being resumed" in capsys.readouterr().err
+
+
+def test_the_run_guidance_changes_the_file_not_the_training(guided_run: Path,
+                                                            tmp_path: Path) -> None:
+    """--run-guidance changes only how the written file steers: the run trains to the
+    default run's genome and fitness, and records both guidances."""
+    out = tmp_path / "steer"
+    assert _guided(out, 3, "--run-guidance", "lookahead_m=3",
+                   "--run-guidance", "heed_below_plan_m=none") == 0
+    doc = json.loads((out / "controller.json").read_text())
+    default = json.loads((guided_run / "controller.json").read_text())
+    assert doc["genome"] == default["genome"] and doc["fitness"] == default["fitness"]
+    want = Guidance(lookahead_m=3.0, lookahead_on_plan=True)
+    assert doc["guidance"] == doc["training"]["run_guidance"] == want.to_dict()
+    assert doc["training"]["guidance"] == Guidance().to_dict()
+    for stage in ("stage-1", "stage-2"):  # a stage's best file steers as the run's does
+        assert json.loads((out / stage / "controller.json").read_text())["guidance"] == \
+            want.to_dict()
+
+
+def test_the_run_time_rules_go_on_only_where_the_training_left_them_off() -> None:
+    from testbed.training.steering import RUN_RULES, STEERING, run_guidance
+
+    assert run_guidance(Guidance()) == Guidance(**RUN_RULES)
+    assert RUN_RULES == {"heed_below_plan_m": 0.05, "lookahead_on_plan": True}
+    trained = Guidance(heed_below_plan_m=0.2, margin_m=0.3)  # a rule the training set stays
+    assert run_guidance(trained) == Guidance(heed_below_plan_m=0.2, margin_m=0.3,
+                                             lookahead_on_plan=True)
+    off = run_guidance(Guidance(), ["heed_below_plan_m=none", "lookahead_on_plan=0"])
+    assert off == Guidance()
+    assert run_guidance(trained, ["lookahead-m=2.5"]).lookahead_m == 2.5
+    assert set(STEERING) < {f for f in Guidance().to_dict()}
+    for bad, message in ((["spacing_m=0.5"], "NAME one of lookahead_m"),
+                         (["heed_below_plan_m=-1"], "finite number >= 0"),
+                         (["lookahead_on_plan=yes"], "must be true or false"),
+                         (["lookahead_m=0"], "'lookahead_m' must be")):
+        with pytest.raises(SettingError, match=message):
+            run_guidance(Guidance(), bad)
 
 
 def test_the_two_guidance_rules_are_off_by_default_and_switch_on_by_name() -> None:
     """``heed_below_plan_m=S`` and ``lookahead_on_plan=true`` (or 1) switch the rules on;
     ``none`` and ``false`` (or 0) give the default, a file without them."""
-    from testbed.training.fitness import parse_guidance
+    from testbed.training.steering import parse_guidance
 
     assert parse_guidance(()) == Guidance() == Guidance.from_dict({})
     assert Guidance().heed_below_plan_m is None and not Guidance().lookahead_on_plan

@@ -42,11 +42,11 @@ class Guidance:
         heed_below_plan_m: With a number s, a robot's FIS2 ignores an obstacle that its plan
             already passes: one no nearer than the robot's own path keeps at its place, less
             s (`testbed.control.guided`), in [m]; None (the default): FIS2 heeds every
-            obstacle.
+            obstacle. A trained file sets 0.05 (`testbed.training.steering`).
         lookahead_on_plan: Measure the look-ahead along the plan (the farthest-travelling
             robot's distance, the same for every robot), so that where the team turns every
             robot aims at its vertex of the same future pose; False (the default): along
-            each robot's own path.
+            each robot's own path. A trained file sets it (`testbed.training.steering`).
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
     """

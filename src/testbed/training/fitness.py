@@ -86,7 +86,7 @@ class Penalties:
         return cls(**{"tracking_per_m": 0.0, **weights})
 
 
-def _name_values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
+def name_values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
                  ) -> dict[str, float]:
     """``NAME=VALUE`` items as {NAME: float} (NAME one of ``valid``, VALUE finite and >= 0).
 
@@ -116,37 +116,7 @@ def parse_penalties(items: tuple[str, ...] | list[str]) -> Penalties:
     Raises:
         SettingError: For an unknown name, or a value that is not a finite number >= 0.
     """
-    return Penalties(**_name_values("penalty", items, [f.name for f in fields(Penalties)]))
-
-
-_GUIDANCE_FLAGS = ("lookahead_on_plan",)
-
-
-def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
-    """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields;
-    ``lookahead_on_plan=true|false``, ``heed_below_plan_m=none`` for its default, off).
-
-    Raises:
-        SettingError: For an unknown name or a value `Guidance` refuses.
-    """
-    flags: dict[str, bool | None] = {}
-    rest = []
-    for item in items:
-        name, _, text = item.partition("=")
-        name, text = name.strip().replace("-", "_"), text.strip().lower()
-        if name in _GUIDANCE_FLAGS:  # a yes-or-no setting: NAME=true|false (or 1|0)
-            if text not in ("true", "1", "false", "0"):
-                raise SettingError(f"--guidance {item!r}: the value must be true or false")
-            flags[name] = text in ("true", "1")
-        elif name == "heed_below_plan_m" and text == "none":
-            flags[name] = None
-        else:
-            rest.append(item)
-    values = {**_name_values("guidance", rest, [f.name for f in fields(Guidance)]), **flags}
-    try:
-        return Guidance.from_dict(values)  # it also takes a whole-number float for headings
-    except ValueError as exc:
-        raise SettingError(f"--guidance: {exc}") from None
+    return Penalties(**name_values("penalty", items, [f.name for f in fields(Penalties)]))
 
 
 def episode_terms(result: EpisodeResult, world: World, p: Penalties) -> dict[str, float]:

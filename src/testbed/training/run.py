@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed import _repo
-from testbed._io import atomic_write_json, atomic_write_text, prepare_out_dir
+from testbed._io import atomic_write_json, prepare_out_dir
 from testbed.errors import RunError, SettingError
 from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario
@@ -32,13 +32,14 @@ from testbed.training.executors import make_executor
 from testbed.training.fitness import (
     Penalties,
     TrainingObjective,
-    parse_guidance,
     parse_penalties,
     scenario_paths,
     write_guides,
 )
-from testbed.training.ga.config import GAConfig, GAResult
+from testbed.training.ga.config import GAConfig
 from testbed.training.ga.loop import PHYSICS_SEEN, run_ga
+from testbed.training.outputs import stage_outputs, write_outputs
+from testbed.training.steering import parse_guidance, run_guidance
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
@@ -46,7 +47,7 @@ INITS = ("expert", "random")  # the first generation: seeded with the expert gen
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
-                 "mode", "maps", "guidance")
+                 "mode", "maps", "guidance", "run_guidance")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
 MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
 # a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
@@ -80,6 +81,9 @@ class TrainSettings:
         penalties: ``NAME=VALUE`` changes of the fitness's penalty weights.
         guidance: ``NAME=VALUE`` changes of a guided run's `Guidance` (its plans' margin,
             the look-ahead, the lattice).
+        run_guidance: ``NAME=VALUE`` changes of the steering that a guided run's controller
+            file gets (`testbed.training.steering.run_guidance`: as trained, with the two
+            run-time rules on where the training left them off).
         resume: Continue the run in this directory (only generations, stall and chunk_size
             may change).
         out: A new run's directory (default runs/default).
@@ -101,6 +105,7 @@ class TrainSettings:
     init: str | None = None
     penalties: tuple[str, ...] = ()
     guidance: tuple[str, ...] = ()
+    run_guidance: tuple[str, ...] = ()
     resume: Path | None = None
     out: Path | None = None
     progress: bool = True
@@ -125,6 +130,11 @@ class _Run:
     guidance: Guidance | None = None
     map_cap: float | None = None
     stages: tuple[tuple[tuple[int, ...], int], ...] = field(default=())
+    file_guidance: Guidance | None = None  # what its controller file steers with, if not that
+
+    def steers(self) -> Guidance | None:
+        """The guidance of the run's controller files (None: a reactive GFS)."""
+        return self.file_guidance or self.guidance
 
     def stage_list(self) -> list[tuple[tuple[int, ...], int]]:
         """The stages, or one of everything."""
@@ -137,6 +147,8 @@ class _Run:
             return {}
         return {"mode": self.mode, "maps": list(self.maps), "map_cap": self.map_cap,
                 "guidance": None if self.guidance is None else self.guidance.to_dict(),
+                "run_guidance": None if self.file_guidance is None
+                else self.file_guidance.to_dict(),
                 "stages": [[list(i), g] for i, g in self.stages]}
 
 
@@ -169,7 +181,8 @@ def train(settings: TrainSettings) -> Path:
     if resume:
         given = [name for name in _RUN_DEFINING if getattr(settings, name) not in (None, ())]
         if given:
-            flag = {"penalties": "penalty"}.get(given[0], given[0])
+            flag = {"penalties": "penalty", "run_guidance": "run-guidance"}.get(given[0],
+                                                                               given[0])
             raise RunError(f"{settings.resume}: --{flag} cannot change a run being resumed "
                            f"(its settings are in {RUN_FILE})")
     run_dir: Path = settings.resume or settings.out or DEFAULT_OUT
@@ -218,9 +231,11 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
         raise SettingError(str(exc)) from None
     guidance = parse_guidance(settings.guidance)
     if not guided:
-        if settings.guidance or penalties.tracking_per_m > 0:
-            raise SettingError(f"--{'guidance' if settings.guidance else 'penalty tracking_per_m'}"
-                               " is for a guided run (--mode guided)")
+        for flag, asked in (("guidance", settings.guidance), ("run-guidance",
+                                                              settings.run_guidance),
+                            ("penalty tracking_per_m", penalties.tracking_per_m > 0)):
+            if asked:
+                raise SettingError(f"--{flag} is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
@@ -232,7 +247,8 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, guidance, MAP_CAP, curriculum(share, config.generations))
+                seeds, guidance, MAP_CAP, curriculum(share, config.generations),
+                run_guidance(guidance, settings.run_guidance))
 
 
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
@@ -250,6 +266,9 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         guidance = (Guidance.from_dict(stored["guidance"]) if stored.get("guidance")
                     is not None else None)
         map_cap = None if stored.get("map_cap") is None else float(stored["map_cap"])
+        # a run begun before the run-time rules writes its file as trained, as it would have
+        steers = (Guidance.from_dict(stored["run_guidance"]) if stored.get("run_guidance")
+                  is not None else None)
         stages = tuple((tuple(int(i) for i in idx), int(g))
                        for idx, g in stored.get("stages", []))
         if any(not idx or min(idx) < 0 or max(idx) >= len(stored["scenarios"])
@@ -282,7 +301,8 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         done = sum(g for _, g in stages[:-1])
         stages = (*stages[:-1], (stages[-1][0], max(0, config.generations - done)))
     return _Run(scenarios, physics, init, penalties, config, mode,
-                tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages)
+                tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages,
+                steers)
 
 
 def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingObjective:
@@ -332,64 +352,11 @@ def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: boo
                     progress.close()
             init = result.population
             if len(stages) > 1:
-                _stage_outputs(run, result, objective, where)
+                stage_outputs(run, result, objective, where)
     wall = time.perf_counter() - t0
     # the evaluations bring their mj_step time back from wherever they ran
     physics_s = PHYSICS_SEEN["seconds"] - step_s0 if run.physics == "mujoco" else None
-    return _write_outputs(run, result, objective, run_dir, wall, physics_s, workers)
-
-
-def _stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, where: Path
-                   ) -> None:
-    """A curriculum stage's best controller and curve, in its own directory."""
-    from testbed.control.files import controller_dict
-    from testbed.results.figures import training_curve
-
-    atomic_write_json(where / "controller.json", controller_dict(
-        result.best_genome, objective.universes, {"fitness": result.best_evaluation.fitness,
-                                                  "fitness_terms": dict(
-                                                      result.best_evaluation.terms)},
-        run.guidance))
-    training_curve(result, where / "training_curve.png")
-
-
-def _write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, run_dir: Path,
-                   wall: float, physics_s: float | None, workers: int) -> Path:
-    """controller.json, the MATLAB .fis exports and the training curve."""
-    from testbed.control.files import controller_dict
-    from testbed.control.fis.matlab import to_matlab_fis
-    from testbed.control.genome import fis_pair
-    from testbed.results.figures import training_curve
-
-    extra: dict[str, Any] = {
-        "training": {
-            "scenarios": [load_scenario(p).name for p in run.scenarios],
-            "scenario_files": [_repo.portable(p) for p in run.scenarios],
-            "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
-            "physics": run.physics,
-            "seed": run.config.seed,
-            "init": run.init,
-            **run.record(),
-            "ga": run.config.__dict__,
-            "penalties": asdict(run.penalties),
-            "generations_run": result.generations_run,
-            "stopped_because": result.stopped_because,
-            "wall_s_this_session": wall,
-            "mj_step_s_this_session": physics_s,  # summed over the workers
-            "workers_this_session": workers,
-        },
-        "fitness": result.best_evaluation.fitness,
-        "fitness_terms": dict(result.best_evaluation.terms),
-        "versions": _repo.package_versions(),
-    }
-    out = run_dir / "controller.json"
-    atomic_write_json(out, controller_dict(result.best_genome, objective.universes, extra,
-                                           run.guidance))
-    for fis, name in zip(fis_pair(result.best_genome, objective.universes),
-                         ("fis1_target", "fis2_obstacle"), strict=True):
-        atomic_write_text(run_dir / f"{name}.fis", to_matlab_fis(fis, name))
-    training_curve(result, run_dir / "training_curve.png")
-    return out
+    return write_outputs(run, result, objective, run_dir, wall, physics_s, workers)
 
 
 __all__ = ["DEFAULT_OUT", "INITS", "MODES", "RUN_FILE", "TrainSettings", "parse_penalties", "train"]

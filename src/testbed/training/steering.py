@@ -1,0 +1,77 @@
+"""A guided run's guidance: what its training episodes steer with, and what its file steers with.
+
+The two can differ in the steering rules only. A guided run trains with ``--guidance`` (by
+default `Guidance()`: FIS2 heeds every obstacle, each robot's look-ahead along its own path),
+and the controller file it writes steers as trained, with the two run-time rules of
+`RUN_RULES` switched on where the training left them off, then with any ``--run-guidance``
+changes. Trained without the rules and run with them, each of three training seeds did at
+least as well as trained and run without them, and the one seed trained with them collided on
+a benchmark map (BENCHMARKS.md, "Training seeds, trained without the two rules and run with
+them"). The plan's settings (margin, lattice) are the training's: its episodes drove those
+plans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+from typing import Any
+
+from testbed.errors import SettingError
+from testbed.planning.guide import Guidance
+from testbed.training.fitness import name_values
+
+# the run-time rules a guided run's controller file switches on where its training left them off
+RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": True}
+# the settings that only steer the robots; the others shape the plan itself
+STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "lookahead_on_plan")
+_FLAGS = ("lookahead_on_plan",)  # yes-or-no settings: NAME=true|false (or 1|0)
+
+
+def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
+            ) -> dict[str, Any]:
+    """``NAME=VALUE`` items as {NAME: value}: a number, true or false for a yes-or-no
+    setting, None for ``heed_below_plan_m=none`` (the rule off)."""
+    values: dict[str, Any] = {}
+    rest = []
+    for item in items:
+        name, _, text = item.partition("=")
+        name, text = name.strip().replace("-", "_"), text.strip().lower()
+        if name in _FLAGS:
+            if text not in ("true", "1", "false", "0"):
+                raise SettingError(f"--{flag} {item!r}: the value must be true or false")
+            values[name] = text in ("true", "1")
+        elif name == "heed_below_plan_m" and text == "none":
+            values[name] = None
+        else:
+            rest.append(item)
+    return {**name_values(flag, rest, valid), **values}
+
+
+def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
+    """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields;
+    ``lookahead_on_plan=true|false``, ``heed_below_plan_m=none`` for its default, off).
+
+    Raises:
+        SettingError: For an unknown name or a value `Guidance` refuses.
+    """
+    values = _values("guidance", items, [f.name for f in fields(Guidance)])
+    try:
+        return Guidance.from_dict(values)  # it also takes a whole-number float for headings
+    except ValueError as exc:
+        raise SettingError(f"--guidance: {exc}") from None
+
+
+def run_guidance(trained: Guidance, items: tuple[str, ...] | list[str] = ()) -> Guidance:
+    """What a guided run's controller file steers with: ``trained`` with each rule of
+    `RUN_RULES` on where it is off, then ``NAME=VALUE`` changes (NAME one of `STEERING`).
+
+    Raises:
+        SettingError: For another name, or a value `Guidance` refuses.
+    """
+    default = Guidance()
+    rules = {k: v for k, v in RUN_RULES.items() if getattr(trained, k) == getattr(default, k)}
+    values = {**rules, **_values("run-guidance", items, list(STEERING))}
+    try:
+        return replace(trained, **values)  # checked as a new Guidance is
+    except ValueError as exc:
+        raise SettingError(f"--run-guidance: {exc}") from None
