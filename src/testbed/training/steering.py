@@ -4,11 +4,12 @@ The two can differ in the steering rules only. A guided run trains with ``--guid
 default `Guidance()`: FIS2 heeds every obstacle, each robot's look-ahead along its own path),
 and the controller file it writes steers as trained, with the two run-time rules of
 `RUN_RULES` switched on where the training left them off, then with any ``--run-guidance``
-changes. Trained without the rules and run with them, each of three training seeds did at
-least as well as trained and run without them, and the one seed trained with them collided on
-a benchmark map (BENCHMARKS.md, "Training seeds, trained without the two rules and run with
-them"). The plan's settings (margin, lattice) are the training's: its episodes drove those
-plans.
+changes. Trained without the rules and run with them, each of four genomes (three training
+seeds and the shipped one) reached more of 340 maps than run as trained (334-335 against
+327-333), and the one seed trained with them collided on a benchmark map that the shipped
+genome run with them reaches (BENCHMARKS.md, "Training seeds, trained without the two rules
+and run with them"). The plan's settings (margin, lattice) stay the training's: its episodes
+drove those plans.
 """
 
 from __future__ import annotations
