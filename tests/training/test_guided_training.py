@@ -173,6 +173,7 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
         assert train_cli.main([*extra, "--out", str(tmp_path / "bad")]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "bad" / "maps").exists()  # refused before any map was made
     assert train_cli.main(["--resume", str(out), "--guidance", "lookahead_m=3"]) == 2
     assert "--guidance cannot change a run being resumed" in capsys.readouterr().err
     assert train_cli.main(["--resume", str(out), "--run-guidance", "lookahead_m=3"]) == 2

@@ -237,6 +237,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
             if asked:
                 raise SettingError(f"--{flag} is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
+    steers = run_guidance(guidance, settings.run_guidance)  # refused before any map is made
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
     seeds = tuple(range(TRAINING_SEED, TRAINING_SEED + n_maps))
@@ -247,8 +248,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, guidance, MAP_CAP, curriculum(share, config.generations),
-                run_guidance(guidance, settings.run_guidance))
+                seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers)
 
 
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
