@@ -181,8 +181,7 @@ def train(settings: TrainSettings) -> Path:
     if resume:
         given = [name for name in _RUN_DEFINING if getattr(settings, name) not in (None, ())]
         if given:
-            flag = {"penalties": "penalty", "run_guidance": "run-guidance"}.get(given[0],
-                                                                               given[0])
+            flag = {"penalties": "penalty"}.get(given[0], given[0]).replace("_", "-")
             raise RunError(f"{settings.resume}: --{flag} cannot change a run being resumed "
                            f"(its settings are in {RUN_FILE})")
     run_dir: Path = settings.resume or settings.out or DEFAULT_OUT
@@ -251,6 +250,11 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
                 seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers)
 
 
+def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
+    """A guidance that run.json records under ``key``, or None where it has none."""
+    return None if stored.get(key) is None else Guidance.from_dict(stored[key])
+
+
 def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
     """The saved run's settings (with the stopping rules and the chunk size that a resume may
     change), after checking its scenario files are unchanged."""
@@ -263,12 +267,10 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         mode = stored.get("mode", "reactive")
         if mode not in MODES:
             raise ValueError(f"mode {mode!r} is not known")
-        guidance = (Guidance.from_dict(stored["guidance"]) if stored.get("guidance")
-                    is not None else None)
+        guidance = _guidance_of(stored, "guidance")
         map_cap = None if stored.get("map_cap") is None else float(stored["map_cap"])
         # a run begun before the run-time rules writes its file as trained, as it would have
-        steers = (Guidance.from_dict(stored["run_guidance"]) if stored.get("run_guidance")
-                  is not None else None)
+        steers = _guidance_of(stored, "run_guidance")
         stages = tuple((tuple(int(i) for i in idx), int(g))
                        for idx, g in stored.get("stages", []))
         if any(not idx or min(idx) < 0 or max(idx) >= len(stored["scenarios"])
