@@ -9,6 +9,12 @@ switched off (as on a machine without them) against those tolerances.
 
 ``--check`` prints the deviations of this machine's episodes from the stored goldens instead
 of writing anything (exit status 1 if some value is outside its tolerance).
+
+``--behaviour`` writes tests/golden/behaviour.json instead (half a minute), which
+tests/results/test_behaviour.py checks under any package versions: each shipped controller's
+(reactive and guided) end reason, verdict and path ratio on every paper scenario, with the
+controller files' hashes, the package versions and the commit it was made at. Run it after
+changing a shipped controller, the planner, the episode runner or the metrics on purpose.
 """
 
 from __future__ import annotations
@@ -20,14 +26,25 @@ import subprocess
 import sys
 from pathlib import Path
 
-from testbed._repo import PAPER_SCENARIOS, file_sha256, package_versions, scenarios_dir
+from testbed._repo import (
+    PAPER_SCENARIOS,
+    file_sha256,
+    git_commit,
+    models_dir,
+    package_versions,
+    portable,
+    scenarios_dir,
+)
 from testbed.control.files import load_controller, reactive_controller_path
-from testbed.episodes.runner import run_episode
+from testbed.episodes.runner import run_episode, run_episodes
 from testbed.results.regression import (
+    BEHAVIOUR_CONTROLLERS,
+    BEHAVIOUR_REL_TOL,
     EARLY_MARGIN,
     FINAL_MARGIN,
     N_PERTURBED,
     PERTURBATION_M,
+    behaviour_record,
     compare_early,
     compare_final,
     golden,
@@ -40,6 +57,7 @@ from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
 
 OUT = Path(__file__).resolve().parents[1] / "tests" / "golden" / "episodes.json"
+BEHAVIOUR_OUT = OUT.parent / "behaviour.json"
 NO_AVX512 = {"NPY_DISABLE_CPU_FEATURES": "X86_V4"}  # NumPy's AVX-512 kernels off
 
 
@@ -120,12 +138,43 @@ def write() -> None:
     print(f"wrote {OUT}")
 
 
+def write_behaviour() -> None:
+    """Write the behavioural expectations (every shipped controller on every paper scenario,
+    one MuJoCo episode each)."""
+    worlds = [build_world(load_scenario(scenarios_dir() / f"{name}.toml"))
+              for name in PAPER_SCENARIOS]
+    doc = {"versions": package_versions(), "commit": git_commit(),
+           "made_by": "python scripts/update_goldens.py --behaviour",
+           "path_ratio_rel_tol": BEHAVIOUR_REL_TOL, "controllers": {}}
+    for label, file in BEHAVIOUR_CONTROLLERS.items():
+        path = models_dir() / file
+        controller, _ = load_controller(str(path))
+        # run as tests/conftest.py runs them: the reactive one by one, the guided in a batch
+        results = ([run_episode(w, controller, "mujoco") for w in worlds] if label == "reactive"
+                   else run_episodes(worlds, controller, "mujoco"))
+        scenarios = {w.scenario.name: behaviour_record(r, w)
+                     for w, r in zip(worlds, results, strict=True)}
+        doc["controllers"][label] = {"file": portable(path), "sha256": file_sha256(path),
+                                     "scenarios": scenarios}
+        for name, rec in scenarios.items():
+            print(f"{label} {name}: {rec['reason']}, meets the paper {rec['verdict']}, path "
+                  f"ratio {rec['path_ratio']:.4f}", flush=True)
+    BEHAVIOUR_OUT.parent.mkdir(parents=True, exist_ok=True)
+    BEHAVIOUR_OUT.write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {BEHAVIOUR_OUT}")
+
+
 def main() -> None:
     """Entry point."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--check", action="store_true", help="compare with the stored goldens")
+    p.add_argument("--behaviour", action="store_true",
+                   help="write tests/golden/behaviour.json instead of the goldens")
     p.add_argument("--records", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.behaviour:
+        write_behaviour()
+        return
     if args.records:
         json.dump(_records(), sys.stdout)
         return

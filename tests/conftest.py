@@ -1,4 +1,5 @@
-"""Shared fixtures: small scenario files written on the fly (helpers: tests/_support.py)."""
+"""Shared fixtures: small scenario files written on the fly, and the shipped controllers'
+episodes on the paper's scenarios, run once (helpers: tests/_support.py)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,15 @@ from typing import Any
 
 import pytest
 
+from testbed._repo import models_dir
+from testbed.control.files import GUIDED_FILE, load_controller, reactive_controller_path
+from testbed.episodes.result import EpisodeResult
+from testbed.episodes.runner import run_episode, run_episodes
 from testbed.scenario.dump import to_toml
+from testbed.scenario.load import load_scenario
+from testbed.sim.world import World, build_world
 
-from _support import flat
+from _support import PAPER_SCENARIOS, SCENARIO_DIR, flat
 
 
 @pytest.fixture
@@ -30,3 +37,29 @@ def write_scenario(tmp_path: Path):
         return path
 
     return write
+
+
+@pytest.fixture(scope="session")
+def paper_worlds() -> dict[str, World]:
+    """The paper's five scenarios, built once."""
+    return {name: build_world(load_scenario(SCENARIO_DIR / f"{name}.toml"))
+            for name in PAPER_SCENARIOS}
+
+
+@pytest.fixture(scope="session")
+def reactive_paper_episodes(paper_worlds: dict[str, World]) -> dict[str, EpisodeResult]:
+    """The shipped reactive controller's MuJoCo episode on each paper scenario, run once for
+    the golden and the behavioural regression."""
+    path = reactive_controller_path()
+    assert path is not None, "models/controller.json is missing"
+    controller, _ = load_controller(str(path))
+    return {name: run_episode(w, controller, "mujoco") for name, w in paper_worlds.items()}
+
+
+@pytest.fixture(scope="session")
+def guided_paper_episodes(paper_worlds: dict[str, World]) -> dict[str, EpisodeResult]:
+    """The shipped guided controller's MuJoCo episodes on the paper scenarios, one lockstep
+    batch run once (it plans each map: about 15 s in all)."""
+    controller, _ = load_controller(str(models_dir() / GUIDED_FILE))
+    results = run_episodes(list(paper_worlds.values()), controller, "mujoco")
+    return dict(zip(paper_worlds, results, strict=True))

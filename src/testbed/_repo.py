@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import platform
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -71,3 +72,35 @@ def version_differences(recorded: dict[str, str], installed: dict[str, str] | No
     return [f"{name} {installed.get(name, 'not installed')} installed, "
             f"{recorded[name]} recorded" for name in RESULT_PACKAGES
             if name in recorded and installed.get(name) != recorded[name]]
+
+
+def git_commit() -> str | None:
+    """The checkout's commit, with "+local changes" where tracked files differ from it (None
+    outside a git checkout, or without git)."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return commit + ("+local changes" if dirty else "")
+
+
+def cpu_model() -> str:
+    """The CPU's model name and the cores this process sees, e.g. "AMD EPYC 7B13, 2 vCPUs"
+    (from /proc/cpuinfo on Linux, else the platform's processor string)."""
+    import os
+
+    name = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{name}, {count} vCPUs"

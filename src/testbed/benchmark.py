@@ -11,6 +11,7 @@ from testbed._cli import (
     add_fault_options,
     int_at_least,
     path_arg,
+    positive_float,
     progress_bar,
     run_cli,
 )
@@ -27,12 +28,36 @@ def _controller(text: str) -> tuple[str, str]:
     return name.strip(), source.strip()
 
 
+def _fraction(text: str) -> float:
+    """An argparse type: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1], got {text}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = ArgParser(prog="python -m testbed.benchmark", description=__doc__)
     p.add_argument("--maps", type=int_at_least(0), default=100,
                    help="generated maps (default 100; seeds from --seed on)")
     p.add_argument("--seed", type=int_at_least(0), default=5000, help="the first map's seed")
+    p.add_argument("--map-size", type=positive_float, default=100.0, metavar="METRES",
+                   help="side of the generated maps (their relief and distances scale with it; "
+                        "default 100)")
+    p.add_argument("--world", choices=("known", "orbital"), default="known",
+                   help="known: the generated maps as they are (the team knows the truth); "
+                        "orbital: each with a rock field on its truth whose rocks under 1.5 m "
+                        "are missing from the prior map the team plans on, and a finite "
+                        "sensing range (scenario files run as they are either way)")
+    p.add_argument("--rock-abundance", type=_fraction, default=None, metavar="K",
+                   help="the orbital world's rock abundance, the rocks' share of the ground "
+                        "(Golombek & Rapp's k, in [0, 1]; default 0.07)")
+    p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",
+                   help="the orbital world's sensing range of each robot (default 10)")
     p.add_argument("--scenario", type=path_arg, nargs="+", action="extend", default=[],
                    help="scenario files that count as maps too (repeatable)")
     p.add_argument("--controller", type=_controller, action="append", default=[],
@@ -61,7 +86,16 @@ def main(argv: list[str] | None = None) -> int:
         from testbed._io import prepare_out_dir
         from testbed.control.files import load_controller
         from testbed.errors import TestbedError
-        from testbed.results.benchmark import GUIDED, BenchmarkSettings, as_guided, run_benchmark
+        from testbed.results.benchmark import (
+            GUIDED,
+            PLANNER,
+            PLANNER_PRIOR,
+            BenchmarkSettings,
+            as_guided,
+            run_benchmark,
+        )
+        from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
+        from testbed.scenario.spec import LimitsSpec
         from testbed.sim.world import load_world
         from testbed.training.executors import make_executor
 
@@ -73,9 +107,17 @@ def main(argv: list[str] | None = None) -> int:
                            ("gfs-guided", GUIDED + str(guided if guided.exists() else reactive)),
                            ("apf", "apf")]
         names = [n for n, _ in controllers]
-        if len(set(names)) != len(names) or "planner" in names or "map" in names:
-            raise TestbedError(f"--controller names must differ and not be 'planner' or "
-                               f"'map', got {', '.join(names)}")
+        if len(set(names)) != len(names) or {PLANNER, PLANNER_PRIOR, "map"} & set(names):
+            raise TestbedError(f"--controller names must differ and not be '{PLANNER}', "
+                               f"'{PLANNER_PRIOR}' or 'map', got {', '.join(names)}")
+        orbital = args.world == "orbital"
+        if not orbital and (args.rock_abundance, args.sensing_range) != (None, None):
+            raise TestbedError("--rock-abundance and --sensing-range need --world orbital")
+        sensing = ORBITAL_RANGE_M if args.sensing_range is None else args.sensing_range
+        threshold = LimitsSpec().collision_threshold_m  # the generated maps' threshold
+        if sensing <= threshold:
+            raise TestbedError(f"--sensing-range ({sensing:g} m) must exceed the generated "
+                               f"maps' collision threshold ({threshold:g} m)")
         for _, source in controllers:  # every file loads, before any episode
             as_guided(load_controller(source.removeprefix(GUIDED))[0], source.startswith(GUIDED))
         scenarios = tuple(str(s.resolve()) for s in args.scenario)
@@ -91,16 +133,19 @@ def main(argv: list[str] | None = None) -> int:
             os.environ[store.ENV] = str(args.plan_cache.resolve())
         settings = BenchmarkSettings(maps=args.maps, seed=args.seed, scenarios=scenarios,
                                      controllers=tuple(controllers), physics=args.physics,
-                                     chunk=args.chunk,
+                                     chunk=args.chunk, map_size_m=args.map_size,
                                      fault=None if args.fault is None else args.fault.label(),
-                                     team=team)
+                                     team=team, world=args.world,
+                                     rock_abundance=ORBITAL_ABUNDANCE if args.rock_abundance
+                                     is None else args.rock_abundance,
+                                     sensing_range_m=sensing)
         bar = progress_bar(0, "maps")
 
         def progress(rows: list[dict], total: int) -> None:
             bar.total = total
             bar.update(sum(r["controller"] == "map" for r in rows) - bar.n)
             rates = []
-            for name in [*names, "planner"]:
+            for name in [*names, *settings.planner_rows()]:
                 mine = [r for r in rows if r["controller"] == name]
                 if mine:
                     rates.append(f"{name} {sum(r['success'] for r in mine) / len(mine):.2f}")

@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 from testbed._cli import ArgParser, path_arg, run_cli
+
+if TYPE_CHECKING:
+    from testbed.scenario.spec import MapSpec
+    from testbed.terrain.elevation import ElevationMap
+    from testbed.terrain.rocks import Rocks
+    from testbed.terrain.traversability import TraversabilityMap
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def body() -> int:
         from testbed._io import prepare_out_dir
-        from testbed.results.maps import grid_line, grid_record, write_maps
+        from testbed.results.maps import grid_line, grid_record, write_maps, write_prior_maps
         from testbed.scenario.load import load_map_spec
         from testbed.scenario.spec import MapSpec
         from testbed.sim.world import analysed_terrain, build_world
@@ -29,6 +36,15 @@ def main(argv: list[str] | None = None) -> int:
         elevation, tmap = analysed_terrain(spec) if world is None else (world.elevation,
                                                                          world.tmap)
         paths = write_maps(spec.name, elevation, tmap, args.out, world)
+        rocks = spec.terrain.rocks
+        if spec.prior is not None or rocks is not None:  # the map the team knows, beside
+            prior_elevation, prior_tmap, drawn = _prior(spec) if world is None else (
+                world.prior_elevation, world.prior_tmap, world.rocks)
+            team = None if world is None else world.scenario.team
+            paths += write_prior_maps(
+                spec.name, tmap, prior_elevation, prior_tmap, args.out, drawn,
+                0.0 if rocks is None else rocks.detect_m,
+                None if team is None else team.initial, None if team is None else team.target)
         print(grid_line(grid_record(elevation)))
         for path in paths:
             print(path)
@@ -37,6 +53,17 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     return run_cli(body)
+
+
+def _prior(spec: MapSpec) -> tuple[ElevationMap, TraversabilityMap, Rocks | None]:
+    """A map file's prior map, its traversability and its truth's rocks (with no [team], no
+    rock is kept clear of robots)."""
+    from testbed.terrain.sources import build_maps
+    from testbed.terrain.traversability import analyze
+
+    maps = build_maps(spec.terrain, spec.prior)
+    tr = spec.traversability
+    return maps.prior, analyze(maps.prior, tr.patch_half_width, tr.max_slope_deg), maps.rocks
 
 
 if __name__ == "__main__":

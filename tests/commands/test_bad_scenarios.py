@@ -138,3 +138,49 @@ def test_unstable_physics_prints_nothing(write_scenario, flat_doc, tmp_path) -> 
     assert run.returncode == 0 and run.stderr == "", run.stderr[-2000:]
     assert json.loads((tmp_path / "e" / "metrics.json").read_text())["reason"] == "physics"
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+_FLAT_TERRAIN = {"source": "features", "size_m": 30.0, "resolution_m": 0.5, "base": "flat"}
+
+
+@pytest.mark.parametrize(("edit", "fragments"), [
+    ({"prior": {**_FLAT_TERRAIN, "relief": 1.0}}, ("[prior]: unknown key 'relief'",)),
+    ({"prior": {**_FLAT_TERRAIN, "rocks": {"abundance": 0.1, "seed": 1}}},
+     ("[prior]: unknown key 'rocks'",)),
+    ({"prior": {**_FLAT_TERRAIN, "size_m": [30.0, 20.0]}},
+     ("[prior]: the prior map covers 0..30 x 0..20 m", "less than the terrain's")),
+    ({"prior": {"source": "file", "path": "missing.npy", "resolution_m": 1.0}},
+     ("[prior]", "missing.npy")),
+    ({"rocks": {"abundance": 0.1, "seed": 1, "size": 2}}, ("[terrain.rocks]: unknown key 'size'",)),
+    ({"rocks": {"abundance": 1.5, "seed": 1}}, ("[terrain.rocks].abundance", "[0, 1]")),
+    ({"rocks": {"abundance": -0.1, "seed": 1}},
+     ("[terrain.rocks].abundance must not be negative",)),
+    ({"rocks": {"abundance": 0.1, "seed": 1, "diameter_m": [2.0, 1.0]}},
+     ("[terrain.rocks].diameter_m = [2, 1] is an empty range",)),
+    ({"rocks": {"abundance": 0.1, "seed": 1, "diameter_m": [0.0, 1.0]}},
+     ("[terrain.rocks].diameter_m must be positive",)),
+    ({"rocks": {"abundance": 0.1, "seed": 1, "height_ratio": 0.0}},
+     ("[terrain.rocks].height_ratio must be positive",)),
+    ({"rocks": {"abundance": 0.1}}, ("[terrain.rocks]: missing required key 'seed'",)),
+    ({"sensing": {"range": 10.0}}, ("[sensing]: unknown key 'range'",)),
+    ({"sensing": {"range_m": -1.0}}, ("[sensing].range_m must be positive",)),
+    ({"sensing": {"range_m": 0.5}}, ("[sensing].range_m (0.5) must exceed",
+                                     "collision_threshold_m (1)")),
+    ({"sensing": {"range_m": "far"}}, ("[sensing].range_m must be a number",)),
+], ids=["prior-key", "prior-rocks", "prior-small", "prior-missing", "rocks-key",
+        "abundance-high", "abundance-negative", "diameters-empty", "diameter-zero",
+        "height-ratio", "rocks-seed", "sensing-key", "range-negative", "range-short",
+        "range-type"])
+def test_bad_prior_rocks_and_sensing(write_scenario, flat_doc, tmp_path, capsys,
+                                     edit: dict[str, Any], fragments: tuple[str, ...]) -> None:
+    """Each is one line naming the problem, exit status 2, from evaluate and from map."""
+    if "rocks" in edit:
+        flat_doc["terrain"]["rocks"] = edit["rocks"]
+    else:
+        flat_doc.update(edit)
+    path = write_scenario(flat_doc)
+    one_line(capsys, evaluate_cli.main(["--scenario", str(path), "--controller", "apf",
+                                         "--physics", "kinematic", "--no-figures", "--out",
+                                         str(tmp_path / "e")]), path.name, *fragments)
+    one_line(capsys, map_cli.main([str(path), "--out", str(tmp_path / "m")]), path.name,
+             *fragments)

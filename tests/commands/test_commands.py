@@ -126,6 +126,38 @@ def test_world_from_cli_scenario_matches(write_scenario, flat_doc) -> None:
     assert world.tmap.traversable.all()
 
 
+def test_map_cli_writes_the_prior_and_the_rocks(write_scenario, flat_doc, tmp_path) -> None:
+    """With [terrain.rocks], the prior map (the rocks of detect_m and more) is written beside
+    the truth, with rocks.csv; with neither rocks nor a [prior], none of it."""
+    out = tmp_path / "plain"
+    assert map_cli.main([str(write_scenario(flat_doc)), "--out", str(out)]) == 0
+    assert not list(out.glob("prior_*")) and not (out / "rocks.csv").exists()
+    flat_doc["terrain"]["rocks"] = {"abundance": 0.19, "seed": 4, "detect_m": 1.0}
+    path = write_scenario(flat_doc)
+    world = build_world(load_scenario(path))
+    out = tmp_path / "map"
+    assert map_cli.main([str(path), "--out", str(out)]) == 0
+    for name in ("prior_map.png", "map.png", "scene.xml"):
+        assert (out / name).stat().st_size > 0
+    np.testing.assert_array_equal(np.load(out / "prior_elevation.npy"),
+                                  world.prior_elevation.elevation)
+    np.testing.assert_array_equal(np.load(out / "prior_traversable.npy"),
+                                  world.prior_tmap.traversable)
+    np.testing.assert_array_equal(np.load(out / "elevation.npy"), world.elevation.elevation)
+    lines = (out / "rocks.csv").read_text().splitlines()
+    assert lines[0] == "x,y,diameter,height,mapped" and len(lines) == len(world.rocks) + 1
+    table = np.loadtxt(out / "rocks.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 2], world.rocks.diameter, atol=1e-6)
+    np.testing.assert_array_equal(table[:, 4], world.rocks.diameter >= 1.0)
+    assert 0 < table[:, 4].sum() < len(table)
+    del flat_doc["team"], flat_doc["limits"]  # a map being prepared: its rocks, unkept-clear
+    out = tmp_path / "bare"
+    assert map_cli.main([str(write_scenario(flat_doc)), "--out", str(out)]) == 0
+    assert (out / "prior_map.png").exists() and (out / "rocks.csv").exists()
+    assert not np.array_equal(np.load(out / "prior_elevation.npy"), np.load(
+        out / "elevation.npy"))
+
+
 def test_map_cli_analyses_a_terrain_without_a_team(write_scenario, flat_doc, tmp_path, capsys) -> None:  # noqa: E501
     """A map being prepared has no [team] (nor [limits]) yet: its traversability map is what
     a user needs to choose start and target cells."""

@@ -153,9 +153,11 @@ def test_roll_pitch_yaw_of_a_known_tilt(yaw_deg: float, axis_deg: float, tilt_de
 class _Team:
     """The part of a World that `episode_metrics` reads."""
 
-    def __init__(self, initial: np.ndarray, target: np.ndarray) -> None:
+    def __init__(self, initial: np.ndarray, target: np.ndarray, max_tilt_deg: float = 3.0
+                 ) -> None:
         team = type("TeamSpec", (), {"initial": initial, "target": target})
-        self.scenario = type("Scenario", (), {"team": team})
+        limits = type("LimitsSpec", (), {"max_tilt_deg": max_tilt_deg})
+        self.scenario = type("Scenario", (), {"team": team, "limits": limits})
 
 
 def _episode(robot_pos: np.ndarray, box_quat: np.ndarray, obstacle: np.ndarray,
@@ -199,7 +201,29 @@ def test_metrics_of_a_known_episode() -> None:
     assert m.final_speed_mps == pytest.approx(40.0, abs=1e-9)  # 4 m in 0.1 s
     assert m.energy_j == 100.0
     assert m.time_s == pytest.approx(0.2)
-    assert m.success and not m.collided
+    assert m.success and m.reached and m.within_tilt_limit and not m.collided
+
+
+@pytest.mark.parametrize("tilt_deg", [2.5, 3.5])
+@pytest.mark.parametrize("axis", ["roll", "pitch"])
+def test_a_team_that_reached_its_targets_over_the_tilt_limit_did_not_succeed(
+        tilt_deg: float, axis: str) -> None:
+    """Success is reaching the targets within every limit: a roll or a pitch at or over
+    max_tilt_deg in any sample makes the episode reached but not a success."""
+    start = SQUARE + [10.0, 0.0]
+    pos = np.zeros((3, 4, 3))
+    pos[:, :, :2] = start
+    half = math.radians(tilt_deg) / 2  # a pure roll (about x) or pitch (about y)
+    tilted = [math.cos(half), math.sin(half), 0.0, 0.0] if axis == "roll" else \
+        [math.cos(half), 0.0, math.sin(half), 0.0]
+    quat = np.array([[1.0, 0, 0, 0], tilted, [1.0, 0, 0, 0]])
+    m = episode_metrics(_episode(pos, quat, np.full((3, 4), 5.0)), _Team(start, start))
+    assert m.reached
+    assert m.within_tilt_limit == (tilt_deg < 3.0) == m.success
+    assert ("tilt over the limit" in m.end_label) == (tilt_deg >= 3.0)
+    exact = episode_metrics(_episode(pos, quat, np.full((3, 4), 5.0)),
+                            _Team(start, start, max_tilt_deg=tilt_deg - 1e-6))
+    assert not exact.success  # just over a lower limit
 
 
 def test_path_lengths_are_planar_and_per_robot() -> None:

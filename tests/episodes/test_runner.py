@@ -125,7 +125,9 @@ def test_collision(write_scenario, flat_doc) -> None:
 def test_collision_rule_metrics_and_sensing_agree_with_an_exact_reference(write_scenario,
                                                                          flat_doc) -> None:
     """The recorded distance of every robot at every sample is the exact distance to the
-    nearest point of an obstacle cell (a loop over every cell of the map), the episode ends at
+    nearest point of an obstacle cell or of the map's edge (a loop over every cell of the map;
+    the moves are short and straight at the obstacle, so a move's least distance is at its
+    end), the episode ends at
     the first sample where one is within the threshold, and min d_o is the smallest of them."""
     flat_doc["terrain"]["features"] = [
         {"shape": "rect", "center": [15.0, 5.0], "size": [1.0, 8.0], "height_m": 2.0}]
@@ -138,6 +140,9 @@ def test_collision_rule_metrics_and_sensing_agree_with_an_exact_reference(write_
     ex = np.maximum(np.abs(xy[..., 0, None] - cols * tmap.dx) - tmap.dx / 2, 0.0)
     ey = np.maximum(np.abs(xy[..., 1, None] - rows * tmap.dy) - tmap.dy / 2, 0.0)
     exact = np.hypot(ex, ey).min(axis=-1)  # (T, N)
+    (x1, y1) = (np.array(tmap.traversable.shape[::-1]) - 1) * (tmap.dx, tmap.dy)
+    edge = np.minimum.reduce([xy[..., 0], x1 - xy[..., 0], xy[..., 1], y1 - xy[..., 1]])
+    exact = np.minimum(exact, edge)
     np.testing.assert_allclose(result.obstacle_distance, exact, rtol=0, atol=1e-12)
     thr = world.scenario.limits.collision_threshold_m
     assert (exact[-1] <= thr).any() and (exact[:-1] > thr).all()
@@ -145,9 +150,70 @@ def test_collision_rule_metrics_and_sensing_agree_with_an_exact_reference(write_
     assert m.min_obstacle_distance_m == pytest.approx(exact.min(), abs=1e-12)
 
 
-def test_out_of_map(flat_world) -> None:
-    result = run_episode(flat_world, FixedCommands(np.tile([-1.0, 0.0], (4, 1))), "kinematic")
+def test_out_of_map(write_scenario, flat_doc) -> None:
+    flat_doc["limits"]["collision_threshold_m"] = 0.0  # the edge itself then collides
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    result = run_episode(world, FixedCommands(np.tile([-3.0, 0.0], (4, 1))), "kinematic")
     assert result.reason == "out_of_map" and result.collided
+
+
+def test_the_map_edge_is_an_obstacle(flat_world) -> None:
+    """A robot nearer the map's edge than the collision threshold collides, as near a cell."""
+    result = run_episode(flat_world, FixedCommands(np.tile([-1.0, 0.0], (4, 1))), "kinematic")
+    assert result.reason == "collision" and result.collided
+    x_min = result.robot_pos[:, :, 0].min(axis=1)
+    assert x_min[-1] <= 1.0 < x_min[:-1].min()  # it ended at the first step within 1 m
+    m = episode_metrics(result, flat_world)
+    assert m.min_obstacle_distance_m == pytest.approx(x_min[-1], abs=1e-9)
+
+
+def _one_cell_world(write_scenario, flat_doc):
+    """The flat map at 0.25 m with one obstacle cell, centred at (7, 4), and threshold 0."""
+    flat_doc["terrain"]["resolution_m"] = 0.25
+    flat_doc["limits"]["collision_threshold_m"] = 0.0
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    mask = np.ones_like(world.tmap.traversable)
+    mask[16, 28] = False  # row y = 4 m, column x = 7 m
+    world.tmap = dataclasses.replace(world.tmap, traversable=mask)
+    return world
+
+
+def test_a_one_cell_obstacle_crossed_between_control_steps_is_caught(write_scenario,
+                                                                      flat_doc) -> None:
+    """At 4 m/s a robot moves 0.4 m a control step: the two robots on y = 4 m sample
+    x = 6.8 and 7.2 m, on either side of the 0.25 m cell, and never stand on it."""
+    world = _one_cell_world(write_scenario, flat_doc)
+    result = run_episode(world, FixedCommands(np.tile([4.0, 0.0], (4, 1))), "kinematic")
+    assert result.reason == "collision"
+    on_row = result.robot_pos[-1, [2, 3], 0]  # the two robots at y = 4 m
+    assert on_row.max() == pytest.approx(7.2, abs=1e-6)
+    cols = np.rint(result.robot_pos[..., 0] / 0.25)
+    rows = np.rint(result.robot_pos[..., 1] / 0.25)
+    assert not ((cols == 28) & (rows == 16)).any()  # no sample stood on the cell
+    assert result.obstacle_distance[-1].min() == 0.0  # the move since the last one crossed it
+
+
+def test_swept_distance_is_the_least_distance_along_each_move() -> None:
+    """Against a dense reference: the least exact distance at 2000 points of each move."""
+    from testbed.episodes.runner import swept_distance
+    from testbed.terrain.clearance import ClearanceField
+    from testbed.terrain.traversability import TraversabilityMap
+
+    rng = np.random.default_rng(3)
+    mask = rng.random((40, 40)) > 0.03
+    tmap = TraversabilityMap(np.zeros((40, 40)), mask, 0.5, 0.5, 3.0, 2)
+    field = ClearanceField([tmap])
+    a = rng.uniform(2, 17, (1, 64, 2))
+    b = a + rng.uniform(-0.4, 0.4, (1, 64, 2))
+    da, db = field.query(a)[1], field.query(b)[1]
+    t = np.linspace(0, 1, 2000)[None, :, None]
+    dense = field.query(a[0, :, None] + t * (b - a)[0, :, None], np.zeros(64, int))[1].min(1)
+    got = swept_distance(field, a, b, da, db, np.array([0]), np.array([1.0]))[0]
+    near = (da + db - np.hypot(*(b - a)[0].T)) / 2 <= 1.0
+    assert near.sum() > 10 and (~near).sum() > 10  # both kinds of moves occur
+    np.testing.assert_allclose(got[near[0]], dense[near[0]], atol=0.011)  # a 2 cm step
+    assert (got <= db[0]).all() and (got[~near[0]] == db[0, ~near[0]]).all()
+    assert (dense[~near[0]] > 1.0).all()  # a move the bound clears is clear
 
 
 def test_timeout_and_step_cap(write_scenario, flat_doc) -> None:

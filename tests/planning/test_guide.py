@@ -78,3 +78,24 @@ def test_without_any_plan_each_robot_drives_its_straight_line(
 def test_bad_guidance_is_named(bad: dict) -> None:
     with pytest.raises(ValueError, match=next(iter(bad))):
         Guidance.from_dict(bad)
+
+
+def test_guidance_weighs_the_tilt_by_default_and_a_file_without_the_key_does_too() -> None:
+    assert Guidance.from_dict({}).tilt_margin_deg == 0.5 == Guidance().tilt_margin_deg
+    off = Guidance.from_dict({"tilt_margin_deg": None})
+    assert off.tilt_margin_deg is None and Guidance.from_dict(off.to_dict()) == off
+    for bad in ({"tilt_margin_deg": 0.0}, {"tilt_weight": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            Guidance.from_dict(bad)
+
+
+def test_the_guided_plan_records_the_tilt_it_weighed(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """The planner's tilt itself is tested in test_tilt; here guide_plan hands it the world's
+    ground and limit (or none), and records the plan's tilt on flat ground (0 deg)."""
+    world = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
+    aware = guide_plan(world, Guidance())
+    blind = guide_plan(world, Guidance(tilt_margin_deg=None))
+    assert aware.tilt_limit_deg == world.scenario.limits.max_tilt_deg
+    assert np.isnan(blind.tilt_limit_deg)
+    assert aware.max_tilt_deg == blind.max_tilt_deg == 0.0
+    np.testing.assert_array_equal(aware.poses, blind.poses)  # flat: the tilt costs nothing

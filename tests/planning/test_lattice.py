@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from testbed.planning.lattice import LatticePlanner
+from testbed.planning.moves import robots
 from testbed.sim.layout import Pose2D
 from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.traversability import TraversabilityMap
@@ -133,3 +134,29 @@ def test_every_lattice_move_is_in_the_graph_as_a_move_checked_one_at_a_time(soft
     np.testing.assert_allclose([got[k] for k in want], list(want.values()), rtol=1e-12)
     if soft_m:
         assert max(want.values()) > 2 * min(want.values())  # the band's cost is in play
+
+
+def test_a_gap_the_team_clears_by_a_centimetre_and_a_half_is_found() -> None:
+    """A 5.5 m gap and a square team 3.47 m wide keeping 1 m: it clears the gap's sides by
+    1.5 cm, less than the raster's bound can tell (it is low by up to 8.8 cm), so the poses
+    in the gap are decided on exact values, and the plan is the straight line through it (the
+    raster alone finds none: the team cannot turn narrower)."""
+    trav = np.ones((61, 61), dtype=bool)
+    trav[:, 29:32] = False
+    trav[25:36, 29:32] = True  # the gap: y = 12.25 .. 17.75 m between the cells' edges
+    half = (5.5 - 2.0) / 2 - 0.015
+    team = np.array([[-half, half], [half, half], [half, -half], [-half, -half]])
+    planner = LatticePlanner(_tmap(trav), team, 1.0, spacing_m=1.0, headings=16)
+    in_gap = np.array([16.0, 15.0, 0.0])  # two robots in the gap
+    # the raster alone cannot pass the gap: its bound there is at or below the clearance
+    assert planner.field.lower(robots(in_gap, team)).min() <= 1.0
+    assert planner.valid(in_gap[None])[0]
+    assert planner.lowest(in_gap[None])[0] == pytest.approx(1.015, abs=1e-9)
+    plan = planner.plan(Pose2D(5.0, 15.0, 0.0), Pose2D(25.0, 15.0, 0.0))
+    assert plan is not None
+    assert plan.length_m == pytest.approx(4 * 20.0, rel=1e-9)
+    assert 1.0 < plan.min_clearance_m == pytest.approx(1.015, abs=1e-9)
+    # a millimetre less room than the clearance: no plan
+    team *= (half + 0.016) / half
+    assert LatticePlanner(_tmap(trav), team, 1.0, spacing_m=1.0, headings=16).plan(
+        Pose2D(5.0, 15.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None

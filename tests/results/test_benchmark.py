@@ -14,8 +14,8 @@ from testbed.results.benchmark import (
     plan_for,
     read_rows,
     run_benchmark,
-    wilson,
 )
+from testbed.results.benchmark_tables import common_ratios, stats, wilson
 from testbed.training.executors import SerialExecutor
 
 from _support import one_line
@@ -36,8 +36,8 @@ def small_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_the_benchmark_writes_every_controller_against_the_planner(small_run: Path) -> None:
     doc = json.loads((small_run / "benchmark.json").read_text())
     assert set(doc["controllers"]) == {"apf", "planner"}
-    for stats in doc["controllers"].values():
-        assert KEYS <= set(stats) and stats["n"] == 3
+    for figures in doc["controllers"].values():
+        assert KEYS <= set(figures) and figures["n"] == 3
     assert doc["maps"] == 3 and doc["plans_found"] == 3
     planner = doc["controllers"]["planner"]
     assert planner["success_rate"] == 1.0  # on open 30 m maps the robots track their plan
@@ -80,6 +80,71 @@ def test_a_rerun_resumes_and_an_interrupted_one_completes(small_run: Path, tmp_p
                       SerialExecutor())
 
 
+def _r(controller: str, map_: str, success: bool, ratio: float, energy: float,
+       reached: bool | None = None) -> dict:
+    return {"controller": controller, "map": map_, "success": success,
+            "reached": success if reached is None else reached, "reason": "success",
+            "timeout_kind": None, "collided": False, "tilt_violation": reached and not success,
+            "ratio_to_planner": ratio if success else float("nan"), "energy_j": energy,
+            "wall_s": 1.0}
+
+
+def test_energy_medians_are_over_successes_and_reached_is_its_own_count() -> None:
+    """Two successes (1 and 3 kJ) and a failure that burnt 50 kJ: the median is 2 kJ; an
+    episode that reached its targets over the tilt limit counts as reached, not success."""
+    rows = [_r("a", "m1", True, 1.0, 1000.0), _r("a", "m2", True, 1.1, 3000.0),
+            _r("a", "m3", False, 9.0, 50000.0), _r("a", "m4", False, 9.0, 7.0, reached=True)]
+    s = stats(rows)
+    assert s["energy_j_median"] == 2000.0
+    assert s["successes"] == 2 and s["reached"] == 3
+    assert s["ratio_to_planner_median"] == pytest.approx(1.05)
+
+
+def test_common_ratios_take_only_the_maps_every_controller_succeeded_on() -> None:
+    rows = [_r("a", "m1", True, 1.00, 1.0), _r("a", "m2", True, 1.20, 1.0),
+            _r("a", "m3", True, 1.40, 1.0),
+            _r("b", "m1", True, 1.10, 1.0), _r("b", "m2", False, 0.0, 1.0),
+            _r("b", "m3", True, 1.30, 1.0)]
+    got = common_ratios(rows, ["a", "b"])
+    assert got == {"maps": 2, "a": pytest.approx(1.20), "b": pytest.approx(1.20)}
+    assert stats([r for r in rows if r["controller"] == "a"])["ratio_to_planner_median"] \
+        == pytest.approx(1.20)  # over its own three
+    assert common_ratios(rows + [_r("c", "m9", True, 1.0, 1.0)], ["a", "b", "c"])["maps"] == 0
+
+
+def test_benchmark_json_traces_its_numbers_back(small_run: Path) -> None:
+    """The commit, the versions, the CPU and every controller file's SHA-256 are recorded."""
+    from testbed._repo import file_sha256, models_dir
+
+    prov = json.loads((small_run / "benchmark.json").read_text())["provenance"]
+    assert set(prov) == {"controller_sha256", "commit", "versions", "cpu"}
+    assert prov["versions"]["mujoco"] and "vCPU" in prov["cpu"]
+    assert prov["controller_sha256"] == {}  # apf has no file
+    settings = BenchmarkSettings(**{**SMALL.__dict__, "controllers": (
+        ("gfs", str(models_dir() / "controller.json")),)})
+    from testbed.results.benchmark import provenance
+
+    assert provenance(settings)["controller_sha256"] == {
+        "gfs": file_sha256(models_dir() / "controller.json")}
+
+
+def test_a_resume_refuses_a_changed_controller_file(tmp_path: Path) -> None:
+    from testbed._repo import models_dir
+
+    ctrl = tmp_path / "c.json"
+    ctrl.write_bytes((models_dir() / "controller.json").read_bytes())
+    settings = BenchmarkSettings(maps=1, seed=7, controllers=(("gfs", str(ctrl)),),
+                                 physics="kinematic", map_size_m=30.0, headings=16)
+    out = tmp_path / "run"
+    out.mkdir()
+    run_benchmark(settings, out, SerialExecutor())
+    run_benchmark(settings, out, SerialExecutor())  # unchanged: resumes (nothing to do)
+    doc = json.loads(ctrl.read_text())
+    ctrl.write_text(json.dumps(doc, indent=1))  # the same controller, other bytes
+    with pytest.raises(RunError, match="controller file of gfs changed"):
+        run_benchmark(settings, out, SerialExecutor())
+
+
 def test_wilson_interval() -> None:
     low, high = wilson(8, 10)
     assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
@@ -90,6 +155,13 @@ def test_wilson_interval() -> None:
     (["--controller", "nonsense"], "NAME=FILE"),
     (["--controller", "a=missing.json"], "missing.json"),
     (["--controller", "planner=apf"], "must differ"),
+    (["--controller", "planner-prior=apf"], "'planner-prior'"),
+    (["--world", "mars"], "--world"),
+    (["--world", "orbital", "--rock-abundance", "1.5"], "--rock-abundance"),
+    (["--world", "orbital", "--rock-abundance", "-0.1"], "--rock-abundance"),
+    (["--world", "orbital", "--sensing-range", "0"], "--sensing-range"),
+    (["--world", "orbital", "--sensing-range", "0.5"], "collision threshold"),
+    (["--rock-abundance", "0.1"], "need --world orbital"),
     (["--controller", "x=guided:apf"], "guided: needs a GFS"),
     (["--maps", "0"], "nothing to run"),
     (["--maps", "-1"], "--maps"),

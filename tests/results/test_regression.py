@@ -1,7 +1,10 @@
 """Regression on golden episodes: the controller shipped in models/ on the paper's scenarios.
 
 The tolerances come from each scenario's measured spread (testbed.regression), so the goldens
-hold on any x86-64 machine with the locked versions, and still fail on a real change.
+hold on any x86-64 machine with the locked versions, and still fail on a real change. With
+other versions installed, only the version test fails (naming each package): the golden
+comparisons are skipped, and test_behaviour.py holds the same episodes to their end reason,
+verdict and path ratio under any version.
 """
 
 from __future__ import annotations
@@ -38,6 +41,12 @@ from testbed.training.fitness import Penalties
 from _support import PAPER_SCENARIOS, REPO, SCENARIO_DIR
 
 GOLDEN = REPO / "tests" / "golden" / "episodes.json"
+_VERSION_TEST = "test_the_installed_versions_are_the_locked_ones"
+# the goldens' tolerances hold only with the versions they were made with
+_VERSIONS_DIFFER = version_differences(load_goldens(GOLDEN).get("versions", {}))
+needs_golden_versions = pytest.mark.skipif(
+    bool(_VERSIONS_DIFFER), reason=f"installed versions are not the goldens' (see {_VERSION_TEST}"
+    f": {'; '.join(_VERSIONS_DIFFER)}); test_behaviour.py still checks the behaviour")
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +62,8 @@ def goldens():
 
 
 @pytest.fixture(scope="module")
-def worlds():
-    return {name: build_world(load_scenario(SCENARIO_DIR / f"{name}.toml"))
-            for name in PAPER_SCENARIOS}
+def worlds(paper_worlds):
+    return paper_worlds
 
 
 def test_goldens_belong_to_the_shipped_controller(shipped, goldens) -> None:
@@ -85,13 +93,17 @@ def test_goldens_and_controller_were_made_with_the_locked_versions(shipped, gold
 
 def test_the_installed_versions_are_the_locked_ones() -> None:
     """`bash scripts/setup.sh` installs exactly the lock (a fresh machine gets these); other
-    versions get a message that names them and says what to do."""
+    versions get one failure, this one, that names them and says what to do (the golden
+    comparisons are skipped; the behavioural regression runs)."""
     differences = version_differences(_locked_versions())
     assert not differences, (
         "the shipped controller, the goldens and BENCHMARKS.md belong to the versions in "
         "requirements.lock, but " + "; ".join(d.replace(" recorded", " locked")
                                             for d in differences)
-        + ": install the locked versions (bash scripts/setup.sh), or move the lock, the "
+        + ". The golden-episode comparisons are skipped with these versions; the behavioural "
+        "regression (tests/results/test_behaviour.py: end reasons, verdicts, path ratios), "
+        "which holds under any versions, still ran in a full test run. Install the locked "
+        "versions (bash scripts/setup.sh), or move the lock, the "
         "goldens and the controller to these versions with python scripts/upgrade.py")
 
 
@@ -112,10 +124,11 @@ def test_the_shipped_controller_was_trained_with_the_default_penalties(shipped) 
 
 
 @pytest.fixture(scope="module")
-def records(shipped, worlds):
-    return {name: record(run_episode(w, shipped[1], "mujoco"), w) for name, w in worlds.items()}
+def records(worlds, reactive_paper_episodes):
+    return {name: record(reactive_paper_episodes[name], w) for name, w in worlds.items()}
 
 
+@needs_golden_versions
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)
 def test_early_states(name: str, records, goldens) -> None:
     """The robots' positions at 2 s and 5 s and the metrics of the first 5 s, to within ten
@@ -124,6 +137,7 @@ def test_early_states(name: str, records, goldens) -> None:
     assert with_version_note(problems, goldens) == []
 
 
+@needs_golden_versions
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)
 def test_final_states(name: str, records, goldens) -> None:
     """The end reason, time, final positions (trapped: the region) and whole-episode metrics,
@@ -133,7 +147,7 @@ def test_final_states(name: str, records, goldens) -> None:
 
 
 # Scenarios the shipped reactive controller is known to fail (strict xfail: a fix shows up).
-# None since the test map of issue 16: on the map before it, the controller collided at a
+# None since the test map was redrawn: on the map before it, the controller collided at a
 # 4.3 m gap on test-2 (20.7 s), in all 48 perturbed runs.
 _KNOWN_FAILURES: dict[str, str] = {}
 
@@ -169,6 +183,7 @@ def _planar_and_vertical(robot_pos: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(robot_pos, axis=0), axis=-1).sum(axis=0)
 
 
+@needs_golden_versions
 def test_the_regression_catches_real_changes(shipped, worlds, goldens, monkeypatch) -> None:
     """The unchanged controller passes the early checks; a changed gene, physics parameter,
     sensing rule or metric fails them (each on some scenario)."""
@@ -229,6 +244,7 @@ def _has_avx512() -> bool:
     return bool(__cpu_features__.get("AVX512_SKX"))
 
 
+@needs_golden_versions
 @pytest.mark.skipif(not _has_avx512(), reason="this CPU has no AVX-512 to switch off")
 def test_the_goldens_hold_without_avx512() -> None:
     """NumPy's AVX-512 kernels switched off, as on a machine without them (an AMD EPYC of

@@ -175,3 +175,22 @@ def test_other_team_sizes(write_scenario, flat_doc) -> None:
     assert world.model.nu == 6
     result = run_episode(world, APFController(), "mujoco")
     assert result.reason == "success"
+
+
+@pytest.mark.parametrize(("key", "where", "what"), [
+    ("initial", [[0.5, 6.0], [2.5, 6.0], [2.5, 4.0], [0.5, 4.0]], "the map's edge"),
+    ("target", [[21, 21], [21, 19], [19, 19], [19, 21]], "an obstacle")])
+def test_a_start_or_target_within_the_threshold_of_the_region_is_refused(
+        write_scenario, flat_doc, key: str, where: list, what: str) -> None:
+    """The map's edge counts as an obstacle for the collision rule, so a start 0.5 m from it
+    is refused as one 0.5 m from a cell is."""
+    from testbed.errors import ScenarioError
+
+    if key == "initial":
+        flat_doc["team"]["initial"] = where
+        flat_doc["team"]["target"] = [[x + 15, y] for x, y in where]
+    else:
+        flat_doc["terrain"]["features"] = [
+            {"shape": "rect", "center": [24.0, 20.0], "size": [1.0, 4.0], "height_m": 2.0}]
+    with pytest.raises(ScenarioError, match=f"{key}.*from {what}, within the collision"):
+        build_world(load_scenario(write_scenario(flat_doc)))

@@ -14,6 +14,7 @@ from testbed.control.base import Controller
 from testbed.control.genome import N_GENES, Universes, fis_pair
 from testbed.control.gfs import GFSController
 from testbed.control.guided import GuidedController
+from testbed.control.replanning import replanning_of
 from testbed.errors import ControllerFileError, finite_number, read_text_file
 from testbed.planning.guide import Guidance
 
@@ -127,15 +128,23 @@ UNIVERSE_MAX_MPS = 1e3  # largest speed universe [m/s]
 
 def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController | GuidedController:
     """Rebuild a GFS controller from its file; the genome is authoritative. A file with a
-    ``guidance`` object is a planner-guided GFS.
+    ``guidance`` object is a planner-guided GFS, and one with a ``replanning`` object too a
+    guided GFS that re-plans as it learns the ground (`testbed.control.replanning`).
 
     Raises:
         ControllerFileError: For a missing or malformed genome, universes or guidance.
     """
-    guidance = None
+    guidance, replanning = None, None
     if "guidance" in data:
         try:
             guidance = Guidance.from_dict(data["guidance"])
+        except (ValueError, TypeError) as exc:
+            raise ControllerFileError(f"{where}: {exc}") from None
+    if "replanning" in data:
+        if guidance is None:
+            raise ControllerFileError(f"{where}: 'replanning' needs a 'guidance' (a guided GFS)")
+        try:
+            replanning = replanning_of(data["replanning"])
         except (ValueError, TypeError) as exc:
             raise ControllerFileError(f"{where}: {exc}") from None
     genome = data.get("genome")
@@ -158,4 +167,4 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController | GuidedCon
                                       f" got {raw[k]!r}")
     universes = Universes(**values)
     gfs = GFSController(g, universes)
-    return gfs if guidance is None else GuidedController(gfs, guidance)
+    return gfs if guidance is None else GuidedController(gfs, guidance, replanning=replanning)

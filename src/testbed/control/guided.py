@@ -41,6 +41,7 @@ from testbed.planning.guide import Guidance, guide_plan, guide_points
 from testbed.terrain.clearance import ClearanceField
 
 if TYPE_CHECKING:
+    from testbed.control.replanning import Replanning, ReplanningGFS
     from testbed.sim.world import World
     from testbed.terrain.traversability import TraversabilityMap
 
@@ -112,11 +113,12 @@ class RobotPaths:
 
 
 def heeding(paths: RobotPaths, world: World, planned: bool) -> RobotPaths:
-    """The paths with the clearance that ``heed_below_plan_m`` reads: its samples' on the
-    world's map, or +inf where there is no plan (each robot's straight line, which may cross
+    """The paths with the clearance that ``heed_below_plan_m`` reads: its samples' on the map
+    the team knows (the prior, `testbed.sim.world.World.prior_tmap`: the same map the plan
+    was made on), or +inf where there is no plan (each robot's straight line, which may cross
     obstacles: FIS2 then heeds every obstacle)."""
     if planned:
-        return paths.with_clearance(world.tmap)
+        return paths.with_clearance(world.prior_tmap)
     return replace(paths, clearance=np.full(paths.along.shape, np.inf))
 
 
@@ -285,15 +287,23 @@ class GuidedController:
     Attributes:
         gfs: The fuzzy controller (one genome, or one per episode of the batch it is bound to).
         guidance: The plan's margin, the look-ahead and the planner's lattice.
+        replanning: When and how the team re-plans (`testbed.control.replanning`); None:
+            it follows its first plan.
     """
 
     gfs: GFSController
     guidance: Guidance = field(default_factory=Guidance)
     name: str = "gfs-guided"
+    replanning: Replanning | None = None
 
-    def bind(self, worlds: Sequence[World]) -> GuidedGFS:
-        """The controller for a batch of episodes, one per world, each on its world's plan."""
+    def bind(self, worlds: Sequence[World]) -> GuidedGFS | ReplanningGFS:
+        """The controller for a batch of episodes, one per world, each on its world's plan
+        (with ``replanning``, one that re-plans as its robots learn the ground)."""
         g = self.guidance
+        if self.replanning is not None:
+            from testbed.control.replanning import ReplanningGFS
+
+            return ReplanningGFS(self.gfs, g, worlds, self.replanning)
         paths = [RobotPaths.of(guide_points(w, g), SPACING_M) for w in worlds]
         if g.heed_below_plan_m is not None:
             paths = [heeding(p, w, guide_plan(w, g) is not None)

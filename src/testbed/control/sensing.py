@@ -2,9 +2,14 @@
 
 The nearest obstacle is the nearest point of the obstacle region: of a non-traversable cell
 (a dx-by-dy rectangle, not its centre) or of the map's edge, whichever is nearer
-(`testbed.terrain.clearance`, exact at any cell size). The distance to the cells alone is
-kept beside it: the collision rule and ``min_obstacle_distance_m`` use that one, so that
-what a robot senses and what ends its episode agree.
+(`testbed.terrain.clearance`, exact at any cell size). The collision rule reads the same
+distance (and along each move between control steps), so that what a robot senses and what
+ends its episode agree; the distance to the cells alone is kept beside it.
+
+A world with a sensing range (`[sensing] range_m`) shows each robot the obstacle region only
+within that distance of itself: farther, it sees no obstacle (distance inf, the obstacle at
+its own position, angle 0), as on a map without obstacles. The true distance is kept beside
+it, for the collision rule.
 
 Angles are signed, in (-pi, pi], measured counter-clockwise from the robot's heading rho to
 the relative position vector. The paper's arccos form is the absolute value of this angle.
@@ -39,11 +44,13 @@ class Observation:
         target_distance: (B, N) d_t in [m].
         target_angle: (B, N) signed alpha_t in [rad].
         obstacle: (B, N, 2) nearest point of an obstacle cell or of the map's edge in [m]
-            (the robot's own position when it stands on a cell or beyond the edge).
-        obstacle_distance: (B, N) d_o, the distance to that point, in [m].
-        obstacle_angle: (B, N) signed alpha_o in [rad] (0 at distance 0).
+            (the robot's own position when it stands on a cell or beyond the edge, or when
+            that point is beyond its sensing range).
+        obstacle_distance: (B, N) d_o, the distance to that point, in [m] (inf beyond the
+            sensing range).
+        obstacle_angle: (B, N) signed alpha_o in [rad] (0 at distance 0 or beyond the range).
         cell_distance: (B, N) distance to the nearest point of a non-traversable cell in [m]
-            (0 on a cell, inf on a map without obstacles): the collision rule's distance.
+            (0 on a cell, inf on a map without obstacles or beyond the sensing range).
         episode: (B,) index of each row's episode in the whole batch (rows may be a subset,
             e.g. only the episodes still running); controllers with per-episode parameters
             use it to pick theirs.
@@ -51,6 +58,9 @@ class Observation:
             controller reads it).
         target_error: (B, N, 2) or None: the error an injected fault put on the target's
             distance [m] and angle [rad] (`testbed.episodes.faults`); None without one.
+        true_distance: (B, N) the distance to the nearest point of the obstacle region
+            whatever the sensing range, in [m]: the collision rule's (`Sensor` always sets
+            it; the very array ``obstacle_distance`` is where the range is unlimited).
     """
 
     position: np.ndarray
@@ -66,6 +76,7 @@ class Observation:
     episode: np.ndarray
     time_s: np.ndarray
     target_error: np.ndarray | None = None
+    true_distance: np.ndarray | None = None
 
     def subset(self, rows: np.ndarray) -> Observation:
         """The observation of some episodes only (rows of the batch)."""
@@ -92,6 +103,9 @@ class Sensor:
         self.worlds = list(worlds)
         self.clearance = ClearanceField([w.tmap for w in self.worlds])
         self.heading: np.ndarray | None = None
+        # (B,) each episode's sensing range [m] (inf: unlimited)
+        self.range_m = np.array([getattr(w, "sensing_range_m", np.inf) for w in self.worlds],
+                                dtype=float)
 
     def observe(self, state: TeamState, targets: np.ndarray,
                 rows: np.ndarray | None = None, time_s: float = 0.0) -> Observation:
@@ -119,7 +133,9 @@ class Sensor:
         moving_heading = np.arctan2(vel[..., 1], vel[..., 0])
         heading = np.where(speed > HEADING_MIN_SPEED, moving_heading, self.heading[rows])
         self.heading[rows] = heading
-        obs_pos, obs_dist, cell_dist = self.clearance.sense(pos, rows)
+        obs_pos, true_dist, cell_dist = self.clearance.sense(pos, rows)
+        obs_pos, obs_dist, cell_dist = self._within_range(pos, obs_pos, true_dist, cell_dist,
+                                                          rows)
         ovec = obs_pos - pos
         return Observation(
             position=pos,
@@ -134,4 +150,17 @@ class Sensor:
             cell_distance=cell_dist,
             episode=rows,
             time_s=np.full(rows.shape, float(time_s)),
+            true_distance=true_dist,
         )
+
+    def _within_range(self, pos: np.ndarray, obs_pos: np.ndarray, dist: np.ndarray,
+                      cell_dist: np.ndarray, rows: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What each robot senses of the nearest obstacle point, its distance and the cells'
+        distance: beyond its episode's range, no obstacle (its own position, inf, inf)."""
+        reach = self.range_m[rows][:, None]  # (B, 1)
+        if not np.isfinite(reach).any():
+            return obs_pos, dist, cell_dist
+        beyond = dist > reach
+        return (np.where(beyond[..., None], pos, obs_pos), np.where(beyond, np.inf, dist),
+                np.where(cell_dist > reach, np.inf, cell_dist))

@@ -90,8 +90,15 @@ class EpisodeMetrics:
     Attributes:
         scenario: Scenario name.
         physics: Backend name.
-        success: Every robot within tolerance of its target at once.
-        collided: A robot hit an obstacle or left the map.
+        success: The task done within every limit: the team ``reached`` its targets, with no
+            collision on the way, and the box's roll and pitch stayed below the scenario's
+            ``max_tilt_deg`` throughout (``within_tilt_limit``).
+        reached: Every robot within tolerance of its target at once (the episode's end,
+            whatever the tilt on the way).
+        within_tilt_limit: The box's |roll| and |pitch| stayed below ``max_tilt_deg`` at
+            every sample.
+        collided: A robot came within the collision threshold of an obstacle or the map's
+            edge, or left the map.
         reason: How the episode ended (`testbed.episodes.result.REASONS`).
         time_s: Episode time at the end in [s].
         path_length_m: Each robot's planar path length in [m].
@@ -108,11 +115,16 @@ class EpisodeMetrics:
         final_speed_mps: The fastest robot's speed at the end in [m/s].
         end_motion: How the team moved over the last END_WINDOW_S.
         timeout_kind: "trapped" or "slow" for a timeout, else None.
+        link: The modelled link between the robots (its delay, loss and range, the messages
+            it carried) and the team's re-plans, where the robots share what they sense;
+            None where nothing passes between them.
     """
 
     scenario: str
     physics: str
     success: bool
+    reached: bool
+    within_tilt_limit: bool
     collided: bool
     reason: str
     time_s: float
@@ -129,6 +141,7 @@ class EpisodeMetrics:
     final_speed_mps: float
     end_motion: EndMotion
     timeout_kind: str | None
+    link: dict | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics as JSON-ready Python values (the keys of ``metrics.json``)."""
@@ -136,8 +149,9 @@ class EpisodeMetrics:
 
     @property
     def end_label(self) -> str:
-        """The end for people: its reason, and for a timeout its kind."""
-        return f"{self.reason}, {self.timeout_kind}" if self.timeout_kind else self.reason
+        """The end for people: its reason, for a timeout its kind, and a tilt over the limit."""
+        label = f"{self.reason}, {self.timeout_kind}" if self.timeout_kind else self.reason
+        return label if self.within_tilt_limit else f"{label}, tilt over the limit"
 
     def end_note(self) -> str:
         """One sentence on how the team moved before the episode ended."""
@@ -165,10 +179,15 @@ def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
         final_speed = 0.0
     total = float(lengths.sum())
     motion = end_motion(result, team.target)
+    roll, pitch = float(np.max(np.abs(rpy[:, 0]))), float(np.max(np.abs(rpy[:, 1])))
+    limit = world.scenario.limits.max_tilt_deg
+    within_tilt = bool(roll < limit and pitch < limit)  # NaN (no attitude) is not within
     return EpisodeMetrics(
         scenario=result.scenario,
         physics=result.physics,
-        success=result.success,
+        success=bool(result.success and within_tilt),
+        reached=result.success,
+        within_tilt_limit=within_tilt,
         collided=result.collided,
         reason=result.reason,
         time_s=round(float(result.time_s), 6),
@@ -179,10 +198,11 @@ def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
         final_error_m=[float(v) for v in np.linalg.norm(final - team.target, axis=1)],
         final_position_m=final.tolist(),
         min_obstacle_distance_m=float(np.min(result.obstacle_distance)),
-        max_abs_roll_deg=float(np.max(np.abs(rpy[:, 0]))),
-        max_abs_pitch_deg=float(np.max(np.abs(rpy[:, 1]))),
+        max_abs_roll_deg=roll,
+        max_abs_pitch_deg=pitch,
         energy_j=energy if np.isfinite(energy) else None,
         final_speed_mps=final_speed,
         end_motion=motion,
         timeout_kind=timeout_kind(result.reason, motion),
+        link=getattr(result, "link", None),
     )

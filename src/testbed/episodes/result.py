@@ -40,10 +40,15 @@ class EpisodeResult:
         commands: (T, N, 2) commands applied after each sample in [m/s] (0 at the end).
         box_pos: (T, 3) box centre in [m].
         box_quat: (T, 4) box orientation (w, x, y, z).
-        obstacle_distance: (T, N) each robot's distance to the nearest point of an obstacle
-            cell in [m] (what the collision rule reads; inf on a map without obstacles).
+        obstacle_distance: (T, N) each robot's distance to the obstacle region (the nearest
+            point of an obstacle cell or of the map's edge), the least along its move since
+            the last sample where that move came near the threshold, in [m]: what the
+            collision rule reads (`testbed.episodes.runner.swept_distance`).
         target_distance: (T, N) each robot's distance to its target in [m].
         energy_j: (T,) cumulative positive actuator work in [J] (NaN if not modelled).
+        link: What the team's modelled link carried and how the team re-planned (a
+            controller whose robots share what they sense, `testbed.control.replanning`), or
+            None where nothing passes between the robots.
     """
 
     scenario: str
@@ -58,6 +63,7 @@ class EpisodeResult:
     obstacle_distance: np.ndarray = field(repr=False)
     target_distance: np.ndarray = field(repr=False)
     energy_j: np.ndarray = field(repr=False)
+    link: dict | None = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -66,7 +72,8 @@ class EpisodeResult:
 
     @property
     def collided(self) -> bool:
-        """A robot came within the collision threshold of an obstacle or left the map."""
+        """A robot came within the collision threshold of an obstacle or the map's edge, or
+        left the map."""
         return self.reason in ("collision", "out_of_map")
 
     @property

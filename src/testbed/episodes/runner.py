@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 
@@ -14,11 +15,13 @@ from testbed.episodes.result import REASONS, EpisodeResult, StallRule
 from testbed.sim.physics import make_backend
 from testbed.sim.physics.base import TeamState
 from testbed.sim.world import World
+from testbed.terrain.clearance import ClearanceField
 
 # (time [s], state) -> (B, N, 2) targets; the default is each robot's own fixed target.
 TargetSource = Callable[[float, TeamState], np.ndarray]
 
 RUNAWAY_SPEED_FACTOR = 10.0  # a robot faster than this times its speed cap is a physics failure
+SWEEP_STEP_M = 0.02  # a move that may come within the threshold is checked this finely [m]
 
 
 class _Histories:
@@ -84,11 +87,46 @@ def _broken(state: TeamState, h: _Histories, lim: _Limits, k: int, dt: float) ->
     return broken
 
 
-def _collided(obs: Observation, lim: _Limits, live: np.ndarray, b_n: int) -> np.ndarray:
-    """Within the threshold of the nearest point of an obstacle cell (0 on the cell)."""
+def _collided(dist: np.ndarray, lim: _Limits, live: np.ndarray, b_n: int) -> np.ndarray:
+    """Within the threshold of the obstacle region (`swept_distance` of the running rows)."""
     collided = np.zeros(b_n, dtype=bool)
-    collided[live] = (obs.cell_distance <= lim.thr[live, None]).any(axis=1)
+    collided[live] = (dist <= lim.thr[live, None]).any(axis=1)
     return collided
+
+
+def swept_distance(field: ClearanceField, before: np.ndarray, after: np.ndarray,
+                   d_before: np.ndarray, d_after: np.ndarray, rows: np.ndarray,
+                   thr: np.ndarray, step_m: float = SWEEP_STEP_M) -> np.ndarray:
+    """(L, N) the least distance to the obstacle region along each robot's straight move from
+    ``before`` to ``after`` (L, N, 2), where it may come within the threshold, else the
+    distance at ``after``.
+
+    The distance field is 1-Lipschitz, so a move of length s between points at distances a
+    and b comes no nearer than (a + b - s) / 2: where that is above the threshold the move is
+    clear and is not looked at. The others are sampled every ``step_m`` (at most), ends
+    included, and their least sampled distance is taken, so a move that cuts the corner of an
+    obstacle between two control steps is caught.
+
+    Args:
+        field: The clearance field of the batch.
+        before, after: (L, N, 2) positions at the last and this control step in [m].
+        d_before, d_after: (L, N) their distances to the obstacle region in [m].
+        rows: (L,) each row's map in the field.
+        thr: (L,) each row's collision threshold in [m].
+        step_m: The sampling step in [m].
+    """
+    out = d_after.copy()
+    seg = np.hypot(*(after - before).transpose(2, 0, 1))
+    near = (d_before + d_after - seg) / 2.0 <= thr[:, None]
+    if not near.any():
+        return out
+    e, r = np.nonzero(near)
+    n = int(np.ceil(seg[e, r].max() / step_m)) + 1
+    t = np.linspace(0.0, 1.0, max(n, 2))[None, :, None]
+    pts = before[e, r][:, None, :] + t * (after[e, r] - before[e, r])[:, None, :]
+    _, d = field.query(pts, rows[e])
+    out[e, r] = np.minimum(d_after[e, r], d.min(axis=1))
+    return out
 
 
 def _stalled(h: _Histories, stall: StallRule, steps: int, k: int, goal_centre: np.ndarray
@@ -103,7 +141,7 @@ def _stalled(h: _Histories, stall: StallRule, steps: int, k: int, goal_centre: n
     return stuck
 
 
-def _record(h: _Histories, k: int, state: TeamState, obs: Observation, broken: np.ndarray,
+def _record(h: _Histories, k: int, state: TeamState, dist: np.ndarray, broken: np.ndarray,
             live: np.ndarray, goals: np.ndarray) -> np.ndarray:
     """Write step k's state into the histories (a broken episode keeps its last valid state,
     not MuJoCo's reset) and return each robot's distance to its own final target."""
@@ -112,7 +150,7 @@ def _record(h: _Histories, k: int, state: TeamState, obs: Observation, broken: n
     if k > 0 and bad.any():
         for arr in (h.pos, h.box, h.quat):
             arr[k, bad] = arr[k - 1, bad]
-    h.dobs[k, live], h.energy[k] = obs.cell_distance, state.energy_j
+    h.dobs[k, live], h.energy[k] = dist, state.energy_j
     # success is judged against each robot's own final target, whatever it steers to
     gap = h.pos[k, ..., :2] - goals
     err = np.hypot(gap[..., 0], gap[..., 1])
@@ -134,9 +172,11 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     Termination, checked at every control step in this order: physics failure (a MuJoCo
     warning, a non-finite state, or a robot faster than RUNAWAY_SPEED_FACTOR times its speed
     cap or moving that far in one control period; the history then keeps the last valid
-    state), a robot off the map, a robot within the collision threshold of the nearest point of
-    an obstacle cell (or on one), every robot within tolerance of its target (success), the
-    stall rule, the time limit. The loop has a step cap of ``ceil(max_time_s / control_dt_s)``.
+    state), a robot off the map, a robot within the collision threshold of the obstacle region
+    (the nearest point of an obstacle cell or of the map's edge, at the control step or
+    anywhere on its straight move since the last one: `swept_distance`), every robot within
+    tolerance of its target (success), the stall rule, the time limit. The loop has a step
+    cap of ``ceil(max_time_s / control_dt_s)``.
 
     Args:
         worlds: One world per episode (the same World may appear several times).
@@ -168,18 +208,25 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         fault, fault_seed, [w.scenario.name for w in worlds], n_r, lim.max_time, dt)
     state = backend.reset()
     live = np.arange(b_n)  # the episodes running at the start of this step
+    last_d = np.zeros((b_n, n_r))  # each robot's distance to the region at the last step
     for k in range(lim.max_steps + 1):
         t = k * dt
         tgt = lim.goals if targets is None else targets(t, state)
         # only the running episodes are observed (the rows of the others are never read)
         obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live, t)
         broken = _broken(state, h, lim, k, dt)
-        err = _record(h, k, state, obs, broken, live, lim.goals)
+        dist = obs.true_distance  # the collision rule's (whatever the sensing range sees)
+        if k > 0:
+            dist = swept_distance(sensor.clearance, h.pos[k - 1, live, :, :2],
+                                  state.robot_pos[live, :, :2], last_d[live], dist, live,
+                                  lim.thr[live])
+        last_d[live] = obs.true_distance
+        err = _record(h, k, state, dist, broken, live, lim.goals)
         xy = state.robot_pos[..., :2]
         on_map = ((xy >= 0.0) & (xy <= lim.extent[:, None, :])).all(axis=(1, 2))
         h.end(broken, "physics", k)
         h.end(~on_map, "out_of_map", k)
-        h.end(_collided(obs, lim, live, b_n), "collision", k)
+        h.end(_collided(dist, lim, live, b_n), "collision", k)
         h.end((err <= lim.tol[:, None]).all(axis=1), "success", k)
         if stall_steps and k >= stall_steps:
             h.end(_stalled(h, stall, stall_steps, k, lim.goal_centre), "stalled", k)  # type: ignore[arg-type]
@@ -201,7 +248,11 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         if on_step is not None:
             on_step(k + 1, lim.max_steps)
     backend.release()
-    return h.results(worlds, backend.name, dt)
+    results = h.results(worlds, backend.name, dt)
+    record = getattr(controller, "link_record", None)  # a team that shares what it senses
+    if record is not None:
+        results = [dataclasses.replace(r, link=record(b)) for b, r in enumerate(results)]
+    return results
 
 
 def run_episode(world: World, controller: Controller, physics: str = "mujoco",

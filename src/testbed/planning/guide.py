@@ -5,13 +5,15 @@ deterministic planner (`testbed.planning.lattice`) on the same map and task, so 
 same plan without a message. The plan keeps every robot beyond the collision threshold, and
 ``margin_m`` beyond it where the map allows: moves inside that band cost more the deeper they
 reach, so the plan enters the band only where it must (a narrow gap, a start or goal in a
-narrow place), and there as shallowly as it can. Where there is no plan at all, each robot's
-path is the straight line to its target (it is then a reactive GFS). Plans are computed once
-per world.
+narrow place), and there as shallowly as it can. With ``tilt_margin_deg``, the plan likewise
+keeps the object's static tilt below the scenario's limit less that margin where it can
+(`LatticePlanner`'s tilt settings). Where there is no plan at all, each robot's path is the
+straight line to its target (it is then a reactive GFS). Plans are computed once per world.
 """
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
@@ -24,6 +26,8 @@ from testbed.planning.lattice import LatticePlanner, Plan
 
 if TYPE_CHECKING:
     from testbed.sim.world import World
+    from testbed.terrain.elevation import ElevationMap
+    from testbed.terrain.traversability import TraversabilityMap
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,11 @@ class Guidance:
             each robot's own path. A trained file sets it (`testbed.training.steering`).
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
+        tilt_margin_deg: The plan keeps the object's static tilt below the scenario's
+            ``max_tilt_deg`` less this where the map allows, in [deg] (> 0); None: the plan
+            ignores the tilt. A file without the key takes the default.
+        tilt_weight: A move at the tilt limit costs 1 + this times its travel (see
+            `LatticePlanner`'s ``tilt_weight``).
     """
 
     margin_m: float = 0.5
@@ -59,18 +68,21 @@ class Guidance:
     lookahead_on_plan: bool = False
     spacing_m: float = 1.0
     headings: int = 32
+    tilt_margin_deg: float | None = 0.5
+    tilt_weight: float = 10.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.lookahead_on_plan, bool):
             raise ValueError(f"guidance 'lookahead_on_plan' must be true or false, got "
                              f"{self.lookahead_on_plan!r}")
         for f in fields(self):
-            if f.name == "lookahead_on_plan" or (f.name == "heed_below_plan_m"
-                                                 and self.heed_below_plan_m is None):
+            if f.name == "lookahead_on_plan" or (f.name in ("heed_below_plan_m",
+                                                            "tilt_margin_deg")
+                                                 and getattr(self, f.name) is None):
                 continue
             value = finite_number(getattr(self, f.name))
             zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m",
-                              "heed_below_plan_m")
+                              "heed_below_plan_m", "tilt_weight")
             if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "
@@ -106,6 +118,42 @@ class Guidance:
 _PLANS: dict[tuple[int, Guidance], tuple[weakref.ref, Plan | None]] = {}
 
 
+def world_planner(world: World, clearance_m: float, spacing_m: float = 1.0, headings: int = 32,
+                  soft_m: float = 0.0, soft_weight: float = 10.0,
+                  tilt_margin_deg: float | None = 0.5, tilt_weight: float = 10.0,
+                  truth: bool = False) -> LatticePlanner:
+    """A planner for a world's team on the map the team knows, the prior
+    (``world.prior_tmap``; the truth itself where a scenario has neither a ``[prior]`` nor
+    rocks), or with ``truth`` on the ground truth (an oracle that knows every rock). It records
+    the object's static tilt on that map's surface (NoData filled) and, with
+    ``tilt_margin_deg`` (None: it ignores the tilt), keeps it below the scenario's
+    ``max_tilt_deg`` less that margin where it can; the other arguments are
+    `LatticePlanner`'s."""
+    limit = None if tilt_margin_deg is None else world.scenario.limits.max_tilt_deg
+    tmap, ground = _known(world, truth)
+    return LatticePlanner(tmap, world.layout.offsets, clearance_m, spacing_m, headings,
+                          soft_m=soft_m, soft_weight=soft_weight, elevation=ground,
+                          tilt_limit_deg=limit,
+                          tilt_margin_deg=0.5 if tilt_margin_deg is None else tilt_margin_deg,
+                          tilt_weight=tilt_weight)
+
+
+def _known(world: World, truth: bool = False) -> tuple[TraversabilityMap, ElevationMap]:
+    """The traversability map and the surface a plan is made on: the prior's, or the truth's."""
+    if truth:
+        return world.tmap, world.ground
+    return world.prior_tmap, world.prior_ground
+
+
+def plan_settings(world: World, clearance_m: float, spacing_m: float, headings: int,
+                  soft_m: float, soft_weight: float, tilt_margin_deg: float | None,
+                  tilt_weight: float) -> tuple[float, ...]:
+    """`world_planner`'s settings as `store.plan_key` takes them (NaN: the tilt ignored)."""
+    tilt = (math.nan, math.nan) if tilt_margin_deg is None else (
+        world.scenario.limits.max_tilt_deg, tilt_margin_deg)
+    return (clearance_m, spacing_m, headings, soft_m, soft_weight, *tilt, tilt_weight)
+
+
 def guide_plan(world: World, guidance: Guidance) -> Plan | None:
     """The plan a guided team follows on a world (see the module docstring), or None.
 
@@ -117,21 +165,21 @@ def guide_plan(world: World, guidance: Guidance) -> Plan | None:
     if hit is not None and hit[0]() is world:
         return hit[1]
     clearance = world.scenario.limits.collision_threshold_m
+    settings = (guidance.spacing_m, guidance.headings, guidance.margin_m,
+                guidance.margin_weight, guidance.tilt_margin_deg, guidance.tilt_weight)
     where = store.folder()
     found, plan = False, None
     if where is not None:
         start, goal = world.layout.start, world.layout.goal
-        tmap = world.tmap
+        tmap, ground = _known(world)
         stored = store.plan_key(tmap.traversable, (tmap.dx, tmap.dy), world.layout.offsets,
                                 np.array([[start.x, start.y, start.yaw],
                                           [goal.x, goal.y, goal.yaw]]),
-                                (clearance, guidance.spacing_m, guidance.headings,
-                                 guidance.margin_m, guidance.margin_weight))
+                                plan_settings(world, clearance, *settings),
+                                elevation=ground.elevation)
         found, plan = store.load(where, stored)
     if not found:
-        planner = LatticePlanner(world.tmap, world.layout.offsets, clearance,
-                                 guidance.spacing_m, guidance.headings,
-                                 soft_m=guidance.margin_m, soft_weight=guidance.margin_weight)
+        planner = world_planner(world, clearance, *settings)
         plan = planner.plan(world.layout.start, world.layout.goal)
         if where is not None:
             store.save(where, stored, plan)

@@ -51,21 +51,33 @@ def fine_pieces(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> int:
     return max(2, int(math.ceil(travel / FINE_M)))
 
 
+def _fine(a: np.ndarray, b: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(k, 3) the poses of a straight move a -> b at its fine samples, ends included."""
+    return a[None] + np.linspace(0.0, 1.0, fine_pieces(a, b, offsets) + 1)[:, None] * (b - a)[None]
+
+
 def straighten(poses: np.ndarray, offsets: np.ndarray, lowest, clearance: float,  # noqa: ANN001
-                band: float) -> np.ndarray:
+                band: float, excess=None) -> np.ndarray:  # noqa: ANN001
     """Greedy shortcuts: from each kept pose, the farthest later pose joined by a straight
     move that keeps the clearance and comes no nearer than the moves it replaces, counting
-    nearness only inside the band (``lowest``: poses -> the nearest robot's clearance)."""
+    nearness only inside the band (``lowest``: poses -> the nearest robot's clearance), and,
+    with ``excess`` (poses -> a cost that is 0 where it does not matter, e.g. the tilt beyond
+    a margin), reaches no higher a maximum of it than they do."""
+    pairs = list(zip(poses[:-1], poses[1:], strict=True))
     # each move's nearest approach (finely sampled), within the band
-    floor = np.array([lowest(a[None] + np.linspace(0.0, 1.0, fine_pieces(a, b, offsets) + 1)
-                             [:, None] * (b - a)[None]).min() for a, b in
-                      zip(poses[:-1], poses[1:], strict=True)])
+    floor = np.array([lowest(_fine(a, b, offsets)).min() for a, b in pairs])
     floor = np.minimum(floor, band)
+    # each move's highest excess (finely sampled)
+    ceiling = (np.zeros(len(pairs)) if excess is None else
+               np.array([excess(_fine(a, b, offsets)).max() for a, b in pairs]))
 
-    def keeps(at: float):  # noqa: ANN202
-        if at >= band:
-            return lambda p: lowest(p) > band
-        return lambda p: (lowest(p) > clearance) & (lowest(p) >= at)
+    def keeps(at: float, top: float):  # noqa: ANN202
+        def clear(p: np.ndarray) -> np.ndarray:
+            low = lowest(p)
+            return low > band if at >= band else (low > clearance) & (low >= at)
+        if excess is None:
+            return clear
+        return lambda p: clear(p) & (excess(p) <= top + 1e-12)
 
     kept = [0]
     while kept[-1] < len(poses) - 1:
@@ -73,7 +85,7 @@ def straighten(poses: np.ndarray, offsets: np.ndarray, lowest, clearance: float,
         j = len(poses) - 1
         while j > i + 1:
             _, ok = move(poses[i][None], poses[j][None], offsets,
-                          keeps(float(floor[i:j].min())),
+                          keeps(float(floor[i:j].min()), float(ceiling[i:j].max())),
                           fine_pieces(poses[i], poses[j], offsets))
             if ok[0]:
                 break

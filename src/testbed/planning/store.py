@@ -2,8 +2,9 @@
 
 Set ``TESTBED_PLAN_CACHE`` to a folder (or pass ``benchmark --plan-cache DIR``) and every
 plan a process computes is kept there under a SHA-256 of everything it depends on: the
-traversability mask and cell size, the team's attach points, the start and goal poses, the
-clearance and the planner's settings, the source of the planning code and the NumPy and SciPy
+traversability mask and cell size, the elevation the tilt is measured on, the team's attach
+points, the start and goal poses, the clearance and the planner's settings (the tilt's among
+them), the source of the planning code and the NumPy and SciPy
 versions. A plan read back is the plan computed (its arrays are stored exactly), so a result
 does not depend on whether the store was used; a change to any input, or to the code, is a
 new key. Entries are written atomically; one that cannot be read is planned again. Worker
@@ -16,7 +17,7 @@ import functools
 import hashlib
 import os
 import tempfile
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,8 @@ import scipy
 from testbed.planning.lattice import Plan
 
 ENV = "TESTBED_PLAN_CACHE"
-_SOURCES = ("lattice.py", "moves.py", "guide.py", "store.py", "../terrain/clearance.py")
+_SOURCES = ("lattice.py", "plan.py", "raster.py", "moves.py", "tilt.py", "guide.py", "store.py",
+            "../terrain/clearance.py", "../terrain/elevation.py")
 
 
 @functools.lru_cache(maxsize=1)
@@ -40,13 +42,19 @@ def _code() -> bytes:
 
 
 def plan_key(traversable: np.ndarray, cell: tuple[float, float], offsets: np.ndarray,
-             poses: np.ndarray, settings: tuple[float, ...]) -> str:
-    """The key of a plan: a hex SHA-256 of its inputs and of the planning code."""
+             poses: np.ndarray, settings: tuple[float, ...],
+             elevation: np.ndarray | None = None) -> str:
+    """The key of a plan: a hex SHA-256 of its inputs and of the planning code (with the
+    elevation, in [m], where the planner measures the tilt on it)."""
     h = hashlib.sha256(_code())
     mask = np.ascontiguousarray(traversable, dtype=bool)
-    for part in (np.array(mask.shape, dtype=np.int64), np.packbits(mask),
-                 np.array(cell, dtype=np.float64), np.asarray(offsets, dtype=np.float64),
-                 np.asarray(poses, dtype=np.float64), np.array(settings, dtype=np.float64)):
+    parts = [np.array(mask.shape, dtype=np.int64), np.packbits(mask),
+             np.array(cell, dtype=np.float64), np.asarray(offsets, dtype=np.float64),
+             np.asarray(poses, dtype=np.float64), np.array(settings, dtype=np.float64)]
+    if elevation is not None:
+        z = np.asarray(elevation, dtype=np.float64)
+        parts += [np.array(z.shape, dtype=np.int64), z]
+    for part in parts:
         h.update(np.ascontiguousarray(part).tobytes())
         h.update(b"|")
     return h.hexdigest()
@@ -59,14 +67,16 @@ def folder() -> Path | None:
 
 
 def load(where: Path, key: str) -> tuple[bool, Plan | None]:
-    """(found, plan): a stored plan (None: stored as "no plan"), or (False, None)."""
+    """(found, plan): a stored plan (None: stored as "no plan"), or (False, None). A field
+    that the entry lacks and `Plan` has a default for takes the default."""
     path = where / f"{key}.npz"
     try:
         with np.load(path, allow_pickle=False) as data:
             if bool(data["none"]):
                 return True, None
             return True, Plan(**{f.name: (data[f.name] if data[f.name].ndim else
-                                          float(data[f.name])) for f in fields(Plan)})
+                                          float(data[f.name])) for f in fields(Plan)
+                                 if f.name in data or f.default is MISSING})
     except (OSError, KeyError, ValueError, EOFError):
         return False, None
 

@@ -7,6 +7,10 @@ episode on it: the shipped GFS controllers, the APF baseline, and the planner it
 robot tracking its own path of the plan, `testbed.planning.follow`). Maps run in chunks, in
 lockstep within a chunk, on an executor; every finished chunk is appended to ``rows.jsonl``,
 so an interrupted run resumes where it stopped.
+
+On the ``orbital`` world the generated maps have rocks on their truth, the small ones off the
+team's prior map, and a finite sensing range (`testbed.scenario.generate.orbital_world`); the
+yardstick knows every rock, and a second planner row, ``planner-prior``, tracks the prior's plan.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -31,13 +35,18 @@ from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.errors import RunError
 from testbed.planning.follow import PlanFollower, TimedPath
-from testbed.planning.lattice import LatticePlanner, Plan
+from testbed.planning.guide import world_planner
+from testbed.planning.lattice import Plan
+from testbed.results.benchmark_tables import common_ratios, plots, stats, summary, world_record
+from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
 from testbed.sim.world import World
 
 ROWS = "rows.jsonl"
 GUIDED = "guided:"  # a controller source "guided:FILE": that GFS, guided by each map's plan
 SETTINGS = "settings.json"
 PLANNER = "planner"
+PLANNER_PRIOR = "planner-prior"  # the plan made on the prior map, tracked blind to the rest
+WORLDS = ("known", "orbital")  # the generated maps as they are, or with unmapped rocks
 PLAN_SPEED_MPS = 1.0  # the plan follower's fastest robot [m/s]
 
 
@@ -60,6 +69,11 @@ class BenchmarkSettings:
             come from ``seed`` and each map's name), on every controller; None for none.
         team: A scenario file whose box and robots' places the generated maps use (an
             absolute path); None for the default four robots on a 2 m square.
+        world: "known" (the generated maps as they are: the team knows the truth) or
+            "orbital" (rocks on their truth, the small ones off the prior map, and a
+            finite sensing range; scenario files run as they are either way).
+        rock_abundance: The orbital world's rock abundance k, in [0, 1].
+        sensing_range_m: The orbital world's sensing range in [m].
     """
 
     maps: int = 100
@@ -73,6 +87,22 @@ class BenchmarkSettings:
     map_size_m: float = 100.0
     fault: str | None = None
     team: str | None = None
+    world: str = "known"
+    rock_abundance: float = ORBITAL_ABUNDANCE
+    sensing_range_m: float = ORBITAL_RANGE_M
+
+    def __post_init__(self) -> None:
+        if self.world not in WORLDS:
+            raise RunError(f"world {self.world!r} is not one of {', '.join(WORLDS)}")
+
+    @property
+    def orbital(self) -> bool:
+        """Whether the generated maps are the orbital world's."""
+        return self.world == "orbital"
+
+    def planner_rows(self) -> list[str]:
+        """The planner rows: PLANNER_PRIOR (on the orbital world), then PLANNER."""
+        return [PLANNER_PRIOR, PLANNER] if self.orbital else [PLANNER]
 
     def to_dict(self) -> dict[str, Any]:
         """As settings.json holds it."""
@@ -82,11 +112,21 @@ class BenchmarkSettings:
         return d
 
 
-def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32) -> Plan | None:
-    """The yardstick plan of a world's scenario (every robot more than the collision
-    threshold from obstacles and the map's edge), or None where there is none."""
-    planner = LatticePlanner(world.tmap, world.layout.offsets,
-                             world.scenario.limits.collision_threshold_m, spacing_m, headings)
+YARDSTICK_TILT_MARGIN_DEG = 0.5  # the yardstick keeps the static tilt this far below the limit
+
+
+def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bool = False
+             ) -> Plan | None:
+    """The yardstick plan of a world's scenario, or None where there is none: made on the
+    ground truth (where the team plans on a prior map, an oracle that knows every rock), every
+    robot more than the collision threshold from obstacles and the map's edge, and the object's
+    static tilt below the limit less YARDSTICK_TILT_MARGIN_DEG wherever the map allows
+    (`testbed.planning.guide.world_planner`), so that the shortest path that meets every
+    limit is what a path is measured against. With ``prior``, the same plan made on the map
+    the team knows instead (blind to the unmapped rocks: the planner-prior row's)."""
+    planner = world_planner(world, world.scenario.limits.collision_threshold_m, spacing_m,
+                            headings, tilt_margin_deg=YARDSTICK_TILT_MARGIN_DEG,
+                            truth=not prior)
     return planner.plan(world.layout.start, world.layout.goal)
 
 
@@ -101,15 +141,16 @@ def rigid_ratio(world: World) -> float:
 
 def _row(name: str, world: World, metrics: Any, plan: Plan | None, wall_s: float  # noqa: ANN401
          ) -> dict[str, Any]:
-    lim = world.scenario.limits
-    tilt = max(metrics.max_abs_roll_deg, metrics.max_abs_pitch_deg) >= lim.max_tilt_deg
     ratio = metrics.path_length_total_m / plan.length_m if plan is not None else math.nan
     return {"controller": name, "map": world.scenario.name, "success": metrics.success,
-            "reason": metrics.reason, "timeout_kind": metrics.timeout_kind,
-            "collided": metrics.collided, "tilt_violation": bool(tilt),
+            "reached": metrics.reached, "reason": metrics.reason,
+            "timeout_kind": metrics.timeout_kind, "collided": metrics.collided,
+            "tilt_violation": not metrics.within_tilt_limit,
+            "max_tilt_deg": max(metrics.max_abs_roll_deg, metrics.max_abs_pitch_deg),
             "path_length_m": metrics.path_length_total_m,
             "ratio_to_planner": ratio if metrics.success else math.nan,
-            "energy_j": metrics.energy_j, "time_s": metrics.time_s, "wall_s": wall_s}
+            "energy_j": metrics.energy_j, "time_s": metrics.time_s, "wall_s": wall_s,
+            "replans": None if metrics.link is None else metrics.link["replans"]}
 
 
 @dataclass(frozen=True)
@@ -127,21 +168,22 @@ class ChunkTask:
     def __call__(self, _: Any = None) -> list[dict[str, Any]]:  # noqa: ANN401
         """Build the chunk's worlds, plan, run every controller; one row per episode."""
         from testbed.control.files import load_controller
-        from testbed.scenario.generate import TeamShape, generate, map_spec
         from testbed.sim.world import load_world
 
-        size = self.settings.map_size_m
-        team = None if self.settings.team is None else TeamShape.of(load_world(
-            self.settings.team))
-        worlds = [generate(v, map_spec(v, size, team)).world if kind == "seed"
-                  else load_world(v) for kind, v in self.items]
+        s = self.settings
+        worlds = [self._generated(v) if kind == "seed" else load_world(v)
+                  for kind, v in self.items]
         labels = [item_label(item) for item in self.items]
         t0 = time.perf_counter()
-        plans = [plan_for(w, self.settings.spacing_m, self.settings.headings) for w in worlds]
+        plans = [plan_for(w, s.spacing_m, s.headings) for w in worlds]
         plan_s = (time.perf_counter() - t0) / len(worlds)
-        rows = [{**_map_row(w, p, plan_s), "item": label}
-                for w, p, label in zip(worlds, plans, labels, strict=True)]
+        priors = [plan_for(w, s.spacing_m, s.headings, prior=True) if s.orbital else None
+                  for w in worlds]
+        rows = [{**_map_row(w, p, plan_s), **(_orbital_row(w, q) if s.orbital else {}),
+                 "item": label} for w, p, q, label in zip(worlds, plans, priors, labels,
+                                                          strict=True)]
         by_map = {w.scenario.name: p for w, p in zip(worlds, plans, strict=True)}
+        by_prior = {w.scenario.name: q for w, q in zip(worlds, priors, strict=True)}
         named = [(name, as_guided(load_controller(source.removeprefix(GUIDED))[0],
                                 source.startswith(GUIDED)))
                  for name, source in self.settings.controllers]
@@ -150,12 +192,25 @@ class ChunkTask:
         for batch in _compatible(worlds):
             for name, ctrl in named:  # a guided GFS plans each map itself, with its margin
                 rows += _episodes(name, ctrl, batch, by_map, run)
-            planned = [w for w in batch if by_map[w.scenario.name] is not None]
-            if planned:  # the planner's own runs: each robot tracks its path of the plan
-                follower = PlanFollower([TimedPath.of(by_map[w.scenario.name], PLAN_SPEED_MPS)
-                                         for w in planned])
-                rows += _episodes(PLANNER, follower, planned, by_map, run)
+            for name in self.settings.planner_rows():  # each robot tracks its path of a plan
+                made = by_prior if name == PLANNER_PRIOR else by_map
+                planned = [w for w in batch if made[w.scenario.name] is not None]
+                if planned:  # path ratios against the yardstick's plan, as every row's
+                    follower = PlanFollower([TimedPath.of(made[w.scenario.name],
+                                                          PLAN_SPEED_MPS) for w in planned])
+                    rows += _episodes(name, follower, planned, by_map, run)
         return [json_safe(r) for r in rows]
+
+    def _generated(self, seed: int) -> World:
+        """Generated map ``seed``'s world (the orbital world's, with ``world`` orbital)."""
+        from testbed.scenario.generate import TeamShape, generate, map_spec, orbital_world
+        from testbed.sim.world import load_world
+
+        s = self.settings
+        team = None if s.team is None else TeamShape.of(load_world(s.team))
+        made = generate(seed, map_spec(seed, s.map_size_m, team))
+        return orbital_world(made, s.rock_abundance, s.sensing_range_m) if s.orbital \
+            else made.world
 
 
 def as_guided(ctrl: Controller, guided: bool) -> Controller:
@@ -182,6 +237,16 @@ def _map_row(world: World, plan: Plan | None, plan_s: float) -> dict[str, Any]:
             "plan_length_m": None if plan is None else plan.length_m,
             "plan_min_clearance_m": None if plan is None else plan.min_clearance_m,
             "plan_wall_s": plan_s}
+
+
+def _orbital_row(world: World, prior_plan: Plan | None) -> dict[str, Any]:
+    """What the orbital world adds to a map's row: the prior's obstacles, the rocks (all,
+    and those off the prior) and whether the prior has a plan."""
+    return {"prior_obstacle_share": float(world.prior_tmap.obstacles.mean()),
+            "rocks": 0 if world.rocks is None else len(world.rocks),
+            "unmapped_rocks": 0 if world.unmapped_rocks is None else len(world.unmapped_rocks),
+            "prior_plan_found": prior_plan is not None,
+            "prior_plan_length_m": None if prior_plan is None else prior_plan.length_m}
 
 
 def _episodes(name: str, ctrl: Controller, batch: list[World], plans: dict[str, Plan | None],
@@ -227,9 +292,32 @@ def _append(out: Path, rows: list[dict[str, Any]]) -> None:
         os.fsync(handle.fileno())
 
 
+def controller_hashes(settings: BenchmarkSettings) -> dict[str, str]:
+    """SHA-256 of each controller file of a run, by controller name (none for ``apf``)."""
+    from testbed._repo import file_sha256
+
+    out = {}
+    for name, source in settings.controllers:
+        path = Path(source.removeprefix(GUIDED))
+        if path.is_file():
+            out[name] = file_sha256(path)
+    return out
+
+
+def provenance(settings: BenchmarkSettings) -> dict[str, Any]:
+    """What a reader needs to trace a benchmark's numbers: the controller files' SHA-256, the
+    commit (with "+local changes" for a dirty tree), the package versions and the CPU."""
+    from testbed._repo import cpu_model, git_commit, package_versions
+
+    return {"controller_sha256": controller_hashes(settings), "commit": git_commit(),
+            "versions": package_versions(), "cpu": cpu_model()}
+
+
 def _check_settings(out: Path, settings: BenchmarkSettings) -> None:
-    """Record the settings, or refuse a resume that asks for other ones."""
+    """Record the settings and the controller files' hashes, or refuse a resume that asks for
+    other settings or whose controller files changed since its start."""
     path = out / SETTINGS
+    hashes = controller_hashes(settings)
     if path.exists():
         try:
             saved = json.loads(path.read_text())
@@ -237,12 +325,20 @@ def _check_settings(out: Path, settings: BenchmarkSettings) -> None:
             raise RunError(f"{path}: corrupt benchmark settings ({exc})") from None
         saved.setdefault("fault", None)  # a run from before faults had none
         saved.setdefault("team", None)  # nor teams
+        for key in ("world", "rock_abundance", "sensing_range_m"):  # nor worlds
+            saved.setdefault(key, getattr(BenchmarkSettings(), key))
+        recorded = saved.pop("controller_sha256", None)  # nor hashes: nothing to check
         if saved != settings.to_dict():
             differ = sorted(k for k in saved if saved.get(k) != settings.to_dict().get(k))
             raise RunError(f"{out}: holds a benchmark with other settings ({', '.join(differ)}"
                            "); choose another --out")
+        changed = sorted(n for n in hashes if recorded is not None
+                         and recorded.get(n) != hashes[n])
+        if changed:
+            raise RunError(f"{out}: the controller file of {', '.join(changed)} changed since "
+                           "this benchmark began; choose another --out")
     else:
-        atomic_write_json(path, settings.to_dict())
+        atomic_write_json(path, {**settings.to_dict(), "controller_sha256": hashes})
 
 
 def run_benchmark(settings: BenchmarkSettings, out: Path, executor: Any,  # noqa: ANN401
@@ -284,115 +380,19 @@ def item_label(item: tuple[str, Any]) -> str:
     return f"{item[0]}:{item[1]}"
 
 
-def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a rate (scipy.stats.binomtest)."""
-    from scipy.stats import binomtest
-
-    if n == 0:
-        return (0.0, 1.0)
-    ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
-    return (float(ci.low), float(ci.high))
-
-
-def _stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    n = len(rows)
-
-    def rate(key: str) -> float:
-        return sum(bool(r[key]) for r in rows) / n if n else math.nan
-
-    ratios = np.array([r["ratio_to_planner"] for r in rows if r["success"]
-                       and r["ratio_to_planner"] is not None], dtype=float)
-    energy = np.array([r["energy_j"] for r in rows if r["energy_j"] is not None], dtype=float)
-    successes = sum(bool(r["success"]) for r in rows)
-    return {
-        "n": n, "successes": successes, "success_rate": rate("success"),
-        "success_ci95": list(wilson(successes, n)),
-        "collision_rate": rate("collided"),
-        "timeout_rate": sum(r["reason"] == "timeout" for r in rows) / n if n else math.nan,
-        "tilt_violation_rate": rate("tilt_violation"),
-        "ratio_to_planner_median": float(np.median(ratios)) if ratios.size else math.nan,
-        "ratio_to_planner_p90": float(np.percentile(ratios, 90)) if ratios.size else math.nan,
-        "energy_j_median": float(np.median(energy)) if energy.size else math.nan,
-        "wall_s": float(sum(r["wall_s"] for r in rows)),
-        "ends": dict(sorted(_count(r["reason"] + (f", {r['timeout_kind']}" if r["timeout_kind"]
-                                                   else "") for r in rows).items())),
-    }
-
-
-def _count(values: Any) -> dict[str, int]:  # noqa: ANN401
-    out: dict[str, int] = {}
-    for v in values:
-        out[v] = out.get(v, 0) + 1
-    return out
-
-
 def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: Path
                   ) -> dict[str, Any]:
     """benchmark.json, summary.md and the plots, from the rows of every map."""
-    from testbed._repo import package_versions
-
     maps = [r for r in rows if r["controller"] == "map"]
-    names = [name for name, _ in settings.controllers] + [PLANNER]
-    doc = {"controllers": {name: _stats([r for r in rows if r["controller"] == name])
+    names = [name for name, _ in settings.controllers] + settings.planner_rows()
+    doc = {"controllers": {name: stats([r for r in rows if r["controller"] == name])
                            for name in names},
-           "fault": settings.fault, "maps": len(maps),
+           "common": common_ratios(rows, names),
+           "fault": settings.fault, "world": world_record(settings.to_dict()), "maps": len(maps),
            "plans_found": sum(bool(m["plan_found"]) for m in maps),
-           "settings": settings.to_dict(), "versions": package_versions(),
+           "settings": settings.to_dict(), "provenance": provenance(settings),
            "map_rows": maps}
     atomic_write_json(out / "benchmark.json", json_safe(doc))
-    (out / "summary.md").write_text(_summary(doc))
-    _plots(rows, names, out)
+    (out / "summary.md").write_text(summary(doc))
+    plots(rows, names, out)
     return doc
-
-
-def _summary(doc: dict[str, Any]) -> str:
-    fault = (f", fault {doc['fault']}" if doc.get("fault") else "") + (
-        f", team of {Path(doc['settings']['team']).name}" if doc["settings"].get("team") else "")
-    lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}{fault}), planner "
-             f"plans found on {doc['plans_found']}", "",
-             "| controller | success [95% CI] | collision | timeout | tilt over limit | "
-             "path / planner's (median, p90) | energy [kJ] (median) | ends |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for name, s in doc["controllers"].items():
-        low, high = s["success_ci95"]
-        energy = s["energy_j_median"] / 1000 if s["energy_j_median"] == s["energy_j_median"] \
-            else math.nan
-        ends = ", ".join(f"{k} {v}" for k, v in s["ends"].items())
-        lines.append(f"| {name} | {s['successes']}/{s['n']}, {s['success_rate']:.2f} "
-                     f"[{low:.2f}, {high:.2f}] | {s['collision_rate']:.2f} | "
-                     f"{s['timeout_rate']:.2f} | {s['tilt_violation_rate']:.2f} | "
-                     f"{s['ratio_to_planner_median']:.3f}, {s['ratio_to_planner_p90']:.3f} | "
-                     f"{energy:.1f} | {ends} |")
-    lines += ["", "Ratios are over successful episodes: the controller's total robot path over "
-              "the plan's (the centralized lattice planner, every robot more than the "
-              "collision threshold from obstacles and the map's edge). The planner row is "
-              "the robots tracking their paths of that plan."]
-    return "\n".join(lines) + "\n"
-
-
-def _plots(rows: list[dict[str, Any]], names: Sequence[str], out: Path) -> None:
-    """ratios.png (distributions of path / planner's) and failures.png (ends by cause)."""
-    from testbed.results.maps import plt
-
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
-    data = [[r["ratio_to_planner"] for r in rows if r["controller"] == n and r["success"]
-             and r["ratio_to_planner"] is not None] for n in names]
-    ax.boxplot([d if d else [math.nan] for d in data], tick_labels=list(names))
-    ax.set_ylabel("path / planner's path")
-    ax.grid(alpha=0.3)
-    ax.set_title("successful episodes")
-    fig.savefig(out / "ratios.png", dpi=110)
-    plt.close(fig)
-    causes = ["success", "collision", "out_of_map", "timeout", "physics"]
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
-    bottom = np.zeros(len(names))
-    for cause in causes:
-        counts = np.array([sum(r["reason"] == cause for r in rows if r["controller"] == n)
-                           for n in names], dtype=float)
-        ax.bar(list(names), counts, bottom=bottom, label=cause)
-        bottom += counts
-    ax.set_ylabel("episodes")
-    ax.legend(fontsize=8)
-    ax.set_title("how the episodes ended")
-    fig.savefig(out / "failures.png", dpi=110)
-    plt.close(fig)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from testbed.episodes.result import EpisodeResult
-from testbed.results.maps import draw_traversability, plt, robot_colour
+from testbed.results.maps import draw_known, draw_traversability, plt, robot_colour
 from testbed.sim.world import World
 
 if TYPE_CHECKING:
@@ -73,7 +73,7 @@ def team_region(world: World, xy: np.ndarray) -> tuple[float, float, float, floa
 
 def _overview(ax, world: World, region: tuple[float, float, float, float]) -> None:
     """The whole map beside the main axes, with the framed region outlined in red."""
-    draw_traversability(ax, world.tmap)
+    draw_known(ax, world)
     x0, x1, y0, y1 = region
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="red", lw=1.5))
     ax.set_title("whole map (red: the view)", fontsize=8)
@@ -84,7 +84,9 @@ def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
     """2-D trajectories of every robot on the traversability map (paper Figs. 6a-10a).
 
     On a map much larger than where the team drove, the figure frames that region (with a
-    margin) and shows the whole map in an inset.
+    margin) and shows the whole map in an inset. The obstacles drawn are the prior map's (the
+    one the team plans on); where the ground truth differs, its obstacle cells that the prior
+    lacks and its unmapped rocks are drawn in their own colours (`maps.draw_known`).
     """
     sc = world.scenario
     region = team_region(world, result.robot_pos[..., :2])
@@ -94,7 +96,7 @@ def trajectory_figure(result: EpisodeResult, world: World, path: Path) -> Path:
         fig, (ax, whole) = plt.subplots(1, 2, figsize=(10.0, 6.6), constrained_layout=True,
                                         width_ratios=[3, 1.2])
         _overview(whole, world, region)
-    draw_traversability(ax, world.tmap)
+    draw_known(ax, world)
     order = _outline_order(world)
     xy = result.robot_pos[..., :2]
     dt = float(result.t[1] - result.t[0]) if result.t.size > 1 else 1.0
@@ -211,9 +213,17 @@ def terrain_figure(world: World, path: Path) -> Path:
     ax3.set_zlabel("z [m]")
     ax3.set_title("elevation map")
     ax2 = fig.add_subplot(1, 2, 2)
-    draw_traversability(ax2, t)
-    ax2.set_title(f"traversability map: dark = slope >= {t.max_slope_deg:g} deg "
-                  f"({100 * t.obstacles.mean():.1f}%)")
+    if world.prior_tmap is t:
+        draw_traversability(ax2, t)
+        ax2.set_title(f"traversability map: dark = slope >= {t.max_slope_deg:g} deg "
+                      f"({100 * t.obstacles.mean():.1f}%)")
+    else:  # the prior's obstacles, and what only the ground has
+        draw_known(ax2, world)
+        if ax2.get_legend_handles_labels()[0]:
+            ax2.legend(loc="upper left", fontsize=8)
+        ax2.set_title(f"prior map: dark = slope >= {t.max_slope_deg:g} deg "
+                      f"({100 * world.prior_tmap.obstacles.mean():.1f}%; ground truth "
+                      f"{100 * t.obstacles.mean():.1f}%)")
     return _save(fig, path, dpi=110)
 
 

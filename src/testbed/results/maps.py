@@ -1,5 +1,5 @@
 """Maps: matplotlib set-up (Agg), robot colours, traversability drawings, and the map outputs of
-``python -m testbed.map`` (arrays, grid.json, map.png, scene.xml)."""
+``python -m testbed.map`` (arrays, grid.json, map.png, scene.xml, the prior's and rocks.csv)."""
 
 from __future__ import annotations
 
@@ -23,10 +23,13 @@ from testbed.terrain.traversability import TraversabilityMap  # noqa: E402
 
 if TYPE_CHECKING:
     from testbed.sim.world import World
+    from testbed.terrain.rocks import Rocks
 
 ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
                  "tab:olive", "tab:cyan")
 _TRAV_CMAP = ListedColormap(["0.35", "0.96"])  # obstacle dark grey, traversable near white
+_HIDDEN_COLOUR = "#f4a582"  # obstacle cells of the truth that the prior map lacks
+_ROCK_COLOUR = "#b2182b"  # outlines of the rocks missing from the prior map
 
 
 def robot_colour(i: int) -> str:
@@ -49,10 +52,46 @@ def draw_traversability(ax, tmap: TraversabilityMap) -> None:
     ax.set_aspect("equal")
 
 
+def draw_hidden(ax, prior_tmap: TraversabilityMap, tmap: TraversabilityMap,
+                unmapped: Rocks | None) -> None:
+    """Over a drawing of the prior map: the truth's obstacle cells that the prior lacks (filled)
+    and the unmapped rocks (circles of their diameter), each with a legend entry where there
+    is one; x and y in [m]."""
+    from matplotlib.collections import PatchCollection
+
+    hidden = tmap.obstacles & ~prior_tmap.obstacles
+    if hidden.any():
+        ax.imshow(np.ma.masked_where(~hidden, hidden.astype(float)), origin="lower",
+                  extent=map_extent(tmap), cmap=ListedColormap([_HIDDEN_COLOUR]), vmin=0,
+                  vmax=1, interpolation="nearest")
+        ax.fill([], [], color=_HIDDEN_COLOUR, label="obstacle off the prior map")
+    if unmapped is not None and len(unmapped):
+        circles = [plt.Circle((x, y), d / 2) for x, y, d in zip(
+            unmapped.x, unmapped.y, unmapped.diameter, strict=True)]
+        ax.add_collection(PatchCollection(circles, facecolor="none", edgecolor=_ROCK_COLOUR,
+                                          linewidth=0.6, zorder=3), autolim=False)
+        ax.plot([], [], ls="none", marker="o", mfc="none", mec=_ROCK_COLOUR,
+                label=f"unmapped rock ({len(unmapped)})")
+
+
+def draw_known(ax, world: World) -> None:
+    """The map a world's team plans on (its prior: obstacles dark) and, where the truth
+    differs, what only the ground has (`draw_hidden`); just `draw_traversability` of the
+    truth where the prior is the truth."""
+    draw_traversability(ax, world.prior_tmap)
+    if world.prior_tmap is not world.tmap:
+        draw_hidden(ax, world.prior_tmap, world.tmap, world.unmapped_rocks)
+
+
 def plot_map(elevation: ElevationMap, tmap: TraversabilityMap, path: Path,
              initial: np.ndarray | None = None, target: np.ndarray | None = None,
-             title: str = "") -> Path:
-    """Elevation, slope and traversability side by side, with starts and targets marked."""
+             title: str = "",
+             hidden: tuple[TraversabilityMap, Rocks | None] | None = None) -> Path:
+    """Elevation, slope and traversability side by side, with starts and targets marked.
+
+    With ``hidden`` (the truth's traversability map and the unmapped rocks), ``tmap`` is a
+    prior map, and its traversability panel shows what only the truth has (`draw_hidden`).
+    """
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
     ext = map_extent(tmap)
     im = axes[0].imshow(elevation.elevation, origin="lower", extent=ext, cmap="terrain")
@@ -63,6 +102,8 @@ def plot_map(elevation: ElevationMap, tmap: TraversabilityMap, path: Path,
     fig.colorbar(im, ax=axes[1], label="slope [deg]", shrink=0.85)
     axes[1].set_title(f"plane-fit slope (L = {tmap.patch_half_width})")
     draw_traversability(axes[2], tmap)
+    if hidden is not None:
+        draw_hidden(axes[2], tmap, *hidden)
     frac = 100 * tmap.obstacles.mean()
     axes[2].set_title(f"traversability (slope < {tmap.max_slope_deg:g} deg; "
                       f"{frac:.1f}% obstacles)")
@@ -74,7 +115,7 @@ def plot_map(elevation: ElevationMap, tmap: TraversabilityMap, path: Path,
                        label="start", zorder=3)
             ax.scatter(target[:, 0], target[:, 1], marker="x", s=24, c="tab:red",
                        label="target", zorder=3)
-    if initial is not None:
+    if initial is not None or axes[2].get_legend_handles_labels()[0]:
         axes[2].legend(loc="upper left", fontsize=8)
     if title:
         fig.suptitle(title)
@@ -150,4 +191,44 @@ def write_maps(name: str, elevation: ElevationMap, tmap: TraversabilityMap, out:
                           title=f"{name}: {elevation.source}"))
     if world is not None:
         paths.append(world.to_xml(out))
+    return paths
+
+
+def write_prior_maps(name: str, tmap: TraversabilityMap, prior_elevation: ElevationMap,
+                     prior_tmap: TraversabilityMap, out: Path, rocks: Rocks | None = None,
+                     detect_m: float = 0.0, initial: np.ndarray | None = None,
+                     target: np.ndarray | None = None) -> list[Path]:
+    """Write a prior map beside its truth's (`write_maps`): prior_elevation.npy,
+    prior_traversable.npy, prior_map.png (with what only the truth has) and, with rocks,
+    rocks.csv (columns x, y, diameter, height in [m], and mapped: 1 for a rock on the prior).
+
+    Args:
+        name: The scenario's name (in the figure's title).
+        tmap: The truth's traversability map.
+        prior_elevation: The prior map, on the truth's grid.
+        prior_tmap: Its traversability map.
+        out: The output directory.
+        rocks: Every rock on the truth, or None.
+        detect_m: The smallest rock on the prior, in [m] (`RockFieldSpec.detect_m`).
+        initial: (N, 2) robot starts in [m], or None.
+        target: (N, 2) robot targets in [m], or None.
+
+    Returns:
+        The paths written.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, arr in (("prior_elevation", prior_elevation.elevation),
+                      ("prior_traversable", prior_tmap.traversable)):
+        np.save(out / f"{stem}.npy", arr)
+        paths.append(out / f"{stem}.npy")
+    mapped = None if rocks is None else rocks.diameter >= detect_m
+    unmapped = None if rocks is None else rocks.take(~mapped)
+    paths.append(plot_map(prior_elevation, prior_tmap, out / "prior_map.png", initial, target,
+                          f"{name}: prior map, {prior_elevation.source}", (tmap, unmapped)))
+    if rocks is not None:
+        rows = "".join(f"{x:.6f},{y:.6f},{d:.6f},{h:.6f},{int(m)}\n" for x, y, d, h, m in zip(
+            rocks.x, rocks.y, rocks.diameter, rocks.height, mapped, strict=True))
+        (out / "rocks.csv").write_text("x,y,diameter,height,mapped\n" + rows)
+        paths.append(out / "rocks.csv")
     return paths

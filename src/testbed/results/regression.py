@@ -15,6 +15,12 @@ Each value has a tolerance: ``margin`` times its spread, the largest deviation a
 ``N_PERTURBED`` episodes whose start pose was moved by ``PERTURBATION_M`` (metres and radians)
 in seeded random directions, and at least a floor. `scripts/update_goldens.py` measures the
 spread and writes it, the tolerances and the package versions beside the goldens.
+
+Those tolerances hold only with the package versions the goldens were made with (another
+MuJoCo moves the early states by far more than their spread). The *behavioural* regression
+below holds under any version: for each shipped controller and paper scenario, how the
+episode ended, its verdict (`testbed.results.report.meets_paper`) and its path ratio within
+``BEHAVIOUR_REL_TOL`` (`behaviour_record`, `compare_behaviour`).
 """
 
 from __future__ import annotations
@@ -30,9 +36,11 @@ import numpy as np
 
 from testbed._repo import version_differences
 from testbed.control.base import Controller
+from testbed.control.files import GUIDED_FILE, REACTIVE_FILE
 from testbed.episodes.metrics import EpisodeMetrics, episode_metrics
 from testbed.episodes.result import EpisodeResult
 from testbed.episodes.runner import run_episodes
+from testbed.results.report import meets_paper
 from testbed.sim.layout import Pose2D
 from testbed.sim.world import World
 
@@ -51,6 +59,11 @@ _FLOORS = {"position": 1e-9, "time_s": 0.5, "final_position_m": 0.02, "end_centr
            "max_abs_roll_deg": 0.01, "max_abs_pitch_deg": 0.01, "energy_j": 1.0}
 _PREFIX_FLOORS = {"path_length_total_m": 1e-9, "min_obstacle_distance_m": 1e-9,
                   "max_abs_roll_deg": 1e-9, "max_abs_pitch_deg": 1e-9, "energy_j": 1e-6}
+BEHAVIOUR_REL_TOL = 0.01  # allowed relative change of a path ratio (behavioural regression)
+# the shipped controllers the behavioural regression holds: label -> file in models/
+BEHAVIOUR_CONTROLLERS = {"reactive": REACTIVE_FILE, "guided": GUIDED_FILE}
+
+
 def truncated(result: EpisodeResult, until_s: float) -> EpisodeResult:
     """The first ``until_s`` seconds of an episode's histories (all of it, if shorter)."""
     n = int(np.searchsorted(result.t, until_s + 1e-9, side="right"))
@@ -268,3 +281,66 @@ def with_version_note(problems: list[str], goldens: dict[str, Any]) -> list[str]
 def load_goldens(path: Path) -> dict[str, Any]:
     """The golden file."""
     return json.loads(path.read_text())
+
+
+def behaviour_record(result: EpisodeResult, world: World) -> dict[str, Any]:
+    """What the behavioural regression holds of one episode: its end reason, its verdict
+    (`meets_paper`: True, False, or None for a scenario without a paper row) and its path
+    ratio (total path over the straight-line sum)."""
+    m = episode_metrics(result, world)
+    return {"reason": m.reason, "verdict": meets_paper(m, world.scenario.limits.max_tilt_deg),
+            "path_ratio": m.path_ratio}
+
+
+def _ratio_off(got: float, want: float, rel_tol: float) -> bool:
+    """Whether a path ratio is more than ``rel_tol`` (relative) from the expected one (two
+    NaNs agree)."""
+    if math.isnan(got) or math.isnan(want):
+        return math.isnan(got) != math.isnan(want)
+    return abs(got - want) > rel_tol * abs(want)
+
+
+def _scenario_changes(label: str, name: str, got: dict[str, Any], want: dict[str, Any],
+                      rel_tol: float) -> list[str]:
+    where = f"{label} controller on {name}"
+    out = []
+    if got["reason"] != want["reason"]:
+        out.append(f"{where}: ended with {got['reason']!r}, expected {want['reason']!r}")
+    if got["verdict"] != want["verdict"]:
+        out.append(f"{where}: meets the paper {got['verdict']}, expected {want['verdict']}")
+    if _ratio_off(got["path_ratio"], want["path_ratio"], rel_tol):
+        off = abs(got["path_ratio"] / want["path_ratio"] - 1)
+        out.append(f"{where}: path ratio {got['path_ratio']:.4f}, expected "
+                   f"{want['path_ratio']:.4f} ({off:.2%} off, tolerance {rel_tol:.0%})")
+    return out
+
+
+def compare_behaviour(observed: dict[str, dict[str, dict[str, Any]]],
+                      expected: dict[str, dict[str, dict[str, Any]]],
+                      rel_tol: float = BEHAVIOUR_REL_TOL) -> list[str]:
+    """Where observed behaviour differs from the expected: a controller or scenario on one
+    side only, another end reason or verdict, or a path ratio more than ``rel_tol`` off.
+
+    Args:
+        observed: ``{controller label: {scenario: behaviour_record(...)}}``.
+        expected: The same shape, from the expectation file.
+        rel_tol: Allowed relative change of a path ratio (``|got - want| <= rel_tol *
+            |want|`` passes).
+    """
+    out = []
+    for label in sorted(set(observed) | set(expected)):
+        if label not in observed or label not in expected:
+            side = "observed" if label in expected else "expected"
+            names = sorted(observed.get(label, expected.get(label, {})))
+            out.append(f"{label} controller: nothing {side} (the other side has "
+                       f"{', '.join(names)})")
+            continue
+        got, want = observed[label], expected[label]
+        for name in sorted(set(got) | set(want)):
+            if name not in got:
+                out.append(f"{label} controller on {name}: no episode, but one is expected")
+            elif name not in want:
+                out.append(f"{label} controller on {name}: no expectation recorded")
+            else:
+                out += _scenario_changes(label, name, got[name], want[name], rel_tol)
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import unicodedata
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +12,7 @@ import numpy as np
 from testbed.errors import ScenarioError
 
 COORDINATE_MAX_M = 1e9  # team positions: far beyond any map (25M cells), and safe to square
+NAME_MAX = 100  # characters; a scenario's name also names its output folder
 
 
 def check_keys(table: dict[str, Any], where: str, required: set[str], optional: set[str]) -> None:
@@ -34,6 +36,32 @@ def table(parent: dict[str, Any], key: str, where: str, required: bool = True) -
     return value
 
 
+def folder_name(data: dict[str, Any]) -> str:
+    """The scenario's name, which also names its output folder, so it must be a folder name."""
+    name = string(data, "name", "scenario")
+    if not name.strip():
+        raise ScenarioError("scenario: name must not be empty")
+    if (len(name) > NAME_MAX or name in (".", "..") or any(c in "/\\|" for c in name)
+            or any(unicodedata.category(c).startswith("C") for c in name)):
+        # "|" would also break the report's tables
+        raise ScenarioError(f"scenario: name {name[:40]!r} must be usable as a folder name: at "
+                            f"most {NAME_MAX} characters, not '.' or '..', and no '/', '\\', "
+                            "'|' or control characters")
+    return name
+
+
+def pixel_window(table: dict[str, Any], key: str, where: str
+                 ) -> tuple[int, int, int, int] | None:
+    """A DEM's pixel window [col_off, row_off, width, height], or None if not given."""
+    if key not in table:
+        return None
+    w = table[key]
+    if (not isinstance(w, list) or len(w) != 4
+            or any(isinstance(v, bool) or not isinstance(v, int) for v in w)):
+        raise ScenarioError(f"{where}.{key} must be integers [col_off, row_off, width, height]")
+    if w[0] < 0 or w[1] < 0 or w[2] <= 0 or w[3] <= 0:
+        raise ScenarioError(f"{where}.{key} needs offsets >= 0 and a positive width and height")
+    return (w[0], w[1], w[2], w[3])
 
 
 def number(table: dict[str, Any], key: str, where: str, default: float | None = None,

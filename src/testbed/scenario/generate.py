@@ -198,3 +198,45 @@ def write_scenarios(first_seed: int, count: int, out: Path,
         path.write_text(to_toml(g.doc), encoding="utf-8")
         paths.append(path)
     return paths
+
+
+ORBITAL_ABUNDANCE = 0.07  # k of the orbital world's rocks (Spirit 0.05, Pathfinder 0.19) [-]
+ORBITAL_DETECT_M = 1.5  # rocks of this diameter and more are on the orbital prior map [m]
+ORBITAL_RANGE_M = 10.0  # each robot senses the true terrain within this distance [m]
+
+
+def rock_seed(seed: int) -> int:
+    """The seed of map ``seed``'s rock field (drawn from it, apart from its terrain's)."""
+    return int(np.random.default_rng([int(seed), 0x50C5]).integers(0, 2**31 - 1))
+
+
+def orbital_doc(doc: dict[str, Any], seed: int, abundance: float = ORBITAL_ABUNDANCE,
+                range_m: float = ORBITAL_RANGE_M) -> dict[str, Any]:
+    """A scenario document with a rock field on its ground truth and a finite sensing range.
+
+    The rocks are Golombek & Rapp's (`testbed.terrain.rocks`): abundance ``abundance``, seed
+    `rock_seed` of ``seed``, those under ORBITAL_DETECT_M off the prior map (which, with no
+    [prior], is the truth before its rocks plus the rocks resolved from orbit).
+
+    Args:
+        doc: A scenario document (e.g. `Generated.doc`); it is not changed.
+        seed: The map's seed.
+        abundance: k, the rocks' total fractional area, in [0, 1].
+        range_m: Each robot's sensing range in [m] (> the collision threshold).
+    """
+    terrain = {**doc["terrain"], "rocks": {"abundance": float(abundance),
+                                           "seed": rock_seed(seed),
+                                           "detect_m": ORBITAL_DETECT_M}}
+    return {**doc, "terrain": terrain, "sensing": {"range_m": float(range_m)}}
+
+
+def orbital_world(generated: Generated, abundance: float = ORBITAL_ABUNDANCE,
+                  range_m: float = ORBITAL_RANGE_M) -> World:
+    """A generated map's world with rocks on its truth and a finite sensing range
+    (`orbital_doc`); its prior is the generated terrain with the rocks seen from orbit.
+
+    Raises:
+        ScenarioError: For an abundance outside [0, 1] or a range not above the threshold.
+    """
+    return build_world(parse_scenario(orbital_doc(generated.doc, generated.seed, abundance,
+                                                  range_m), Path.cwd()))

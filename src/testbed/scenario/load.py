@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import tomllib
-import unicodedata
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +11,10 @@ from testbed.scenario._fields import (
     check_keys,
     convex_polygon,
     file_path,
+    folder_name,
     integer,
     number,
+    pixel_window,
     points,
     string,
     table,
@@ -26,7 +27,9 @@ from testbed.scenario.spec import (
     MapSpec,
     ObjectSpec,
     RobotSpec,
+    RockFieldSpec,
     Scenario,
+    SensingSpec,
     SimulationSpec,
     TeamSpec,
     TerrainSpec,
@@ -40,23 +43,6 @@ _TERRAIN_SOURCES = ("fbm", "features", "file", "dem")
 _FEATURE_SHAPES = ("disc", "rect")
 
 
-NAME_MAX = 100  # characters; a scenario's name also names its output folder
-
-
-def _name(data: dict[str, Any]) -> str:
-    """The scenario's name, which also names its output folder, so it must be a folder name."""
-    name = string(data, "name", "scenario")
-    if not name.strip():
-        raise ScenarioError("scenario: name must not be empty")
-    if (len(name) > NAME_MAX or name in (".", "..") or any(c in "/\\|" for c in name)
-            or any(unicodedata.category(c).startswith("C") for c in name)):
-        # "|" would also break the report's tables
-        raise ScenarioError(f"scenario: name {name[:40]!r} must be usable as a folder name: at "
-                            f"most {NAME_MAX} characters, not '.' or '..', and no '/', '\\', "
-                            "'|' or control characters")
-    return name
-
-
 def output_names(names: list[str]) -> list[str]:
     """Folder names for several scenarios' outputs: their names, each prefixed with its
     position ("01-", "02-", ...) if two names are the same."""
@@ -67,7 +53,8 @@ def output_names(names: list[str]) -> list[str]:
 
 # --- sections ---------------------------------------------------------------------------------
 
-_OPTIONAL_SECTIONS = {"description", "object", "robot", "simulation", "team", "limits"}
+_OPTIONAL_SECTIONS = {"description", "object", "robot", "simulation", "team", "limits", "prior",
+                      "sensing"}
 
 
 def _parse_fbm(table: dict[str, Any], where: str) -> FbmSpec:
@@ -107,20 +94,25 @@ def _parse_feature(table: Any, where: str) -> Feature:
     )
 
 
-def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
-    where = "[terrain]"
+def _parse_terrain(table: dict[str, Any], base_dir: Path, where: str = "[terrain]"
+                   ) -> TerrainSpec:
+    """[terrain] (the ground truth, which may have [terrain.rocks]) or [prior] (a map)."""
+    truth = where == "[terrain]"
+    rocks = _parse_rocks(table["rocks"]) if truth and "rocks" in table else None
+    more = {"rocks"} if truth else set()
     source = string(table, "source", where, choices=_TERRAIN_SOURCES)
     if source == "fbm":
         check_keys(table, where, {"source", "size_m", "resolution_m", "seed", "hurst",
-                                   "relief_m"}, {"cutoff_m"})
+                                   "relief_m"}, {"cutoff_m"} | more)
         return TerrainSpec(
             source=source,
             size_m=vector(table, "size_m", where, 2, positive=True),  # type: ignore[arg-type]
             resolution_m=number(table, "resolution_m", where, positive=True),
-            fbm=_parse_fbm(table, where),
+            fbm=_parse_fbm(table, where), rocks=rocks,
         )
     if source == "features":
-        check_keys(table, where, {"source", "size_m", "resolution_m"}, {"base", "features"})
+        check_keys(table, where, {"source", "size_m", "resolution_m"},
+                   {"base", "features"} | more)
         base = table.get("base", "flat")
         fbm = None
         if isinstance(base, dict):
@@ -131,42 +123,63 @@ def _parse_terrain(table: dict[str, Any], base_dir: Path) -> TerrainSpec:
         elif base != "flat":
             raise ScenarioError(f"{where}.base must be \"flat\" or a table with kind = \"fbm\"")
         raw = table.get("features", [])
+        arrays = f"[[{where[1:-1]}.features]]"
         if not isinstance(raw, list):
-            raise ScenarioError(f"{where}.features must be an array of tables [[terrain.features]]")
-        features = tuple(_parse_feature(f, f"[[terrain.features]] #{i + 1}")
-                         for i, f in enumerate(raw))
+            raise ScenarioError(f"{where}.features must be an array of tables {arrays}")
+        features = tuple(_parse_feature(f, f"{arrays} #{i + 1}") for i, f in enumerate(raw))
         return TerrainSpec(
             source=source,
             size_m=vector(table, "size_m", where, 2, positive=True),  # type: ignore[arg-type]
             resolution_m=number(table, "resolution_m", where, positive=True),
-            fbm=fbm,
-            features=features,
+            fbm=fbm, features=features, rocks=rocks,
         )
     if source == "file":
-        check_keys(table, where, {"source", "path", "resolution_m"}, set())
+        check_keys(table, where, {"source", "path", "resolution_m"}, more)
         return TerrainSpec(
             source=source,
             resolution_m=number(table, "resolution_m", where, positive=True),
-            path=file_path(table, "path", where, base_dir),
+            path=file_path(table, "path", where, base_dir), rocks=rocks,
         )
-    check_keys(table, where, {"source", "path"}, {"window", "band"})
-    window = None
-    if "window" in table:
-        w = table["window"]
-        if (not isinstance(w, list) or len(w) != 4
-                or any(isinstance(v, bool) or not isinstance(v, int) for v in w)):
-            raise ScenarioError(f"{where}.window must be integers [col_off, row_off, width, "
-                                "height]")
-        if w[0] < 0 or w[1] < 0 or w[2] <= 0 or w[3] <= 0:
-            raise ScenarioError(f"{where}.window needs offsets >= 0 and a positive width and "
-                                "height")
-        window = (w[0], w[1], w[2], w[3])
+    check_keys(table, where, {"source", "path"}, {"window", "band"} | more)
     return TerrainSpec(
         source=source,
         path=file_path(table, "path", where, base_dir),
-        window=window,
-        band=integer(table, "band", where, default=1, minimum=1),
+        window=pixel_window(table, "window", where),
+        band=integer(table, "band", where, default=1, minimum=1), rocks=rocks,
     )
+
+
+def _parse_rocks(rocks_t: Any) -> RockFieldSpec:
+    where = "[terrain.rocks]"
+    if not isinstance(rocks_t, dict):
+        raise ScenarioError(f"{where} must be a table, got {type(rocks_t).__name__}")
+    check_keys(rocks_t, where, {"abundance", "seed"},
+               {"diameter_m", "height_ratio", "detect_m"})
+    d = RockFieldSpec(0.0, 0)
+    k = number(rocks_t, "abundance", where, nonnegative=True)
+    if k > 1:
+        raise ScenarioError(f"{where}.abundance is a fraction of the area, in [0, 1], got {k:g}")
+    lo, hi = vector(rocks_t, "diameter_m", where, 2, d.diameter_m, positive=True)
+    if not lo < hi:
+        raise ScenarioError(f"{where}.diameter_m = [{lo:g}, {hi:g}] is an empty range (it "
+                            "needs 0 < min < max)")
+    return RockFieldSpec(
+        abundance=k, seed=integer(rocks_t, "seed", where, minimum=0), diameter_m=(lo, hi),
+        height_ratio=number(rocks_t, "height_ratio", where, d.height_ratio, positive=True),
+        detect_m=number(rocks_t, "detect_m", where, d.detect_m, nonnegative=True))
+
+
+def _parse_maps(data: dict[str, Any], base_dir: Path
+                ) -> tuple[TerrainSpec, TerrainSpec | None, SensingSpec]:
+    """[terrain] (the truth), [prior] (a map of it, or None) and [sensing]."""
+    terrain = _parse_terrain(table(data, "terrain", "scenario"), base_dir)
+    prior_t = table(data, "prior", "scenario", required=False)
+    prior = _parse_terrain(prior_t, base_dir, "[prior]") if "prior" in data else None
+    sens_t = table(data, "sensing", "scenario", required=False)
+    check_keys(sens_t, "[sensing]", set(), {"range_m"})
+    sensing = SensingSpec(number(sens_t, "range_m", "[sensing]", SensingSpec().range_m,
+                                 positive=True))
+    return terrain, prior, sensing
 
 
 def _parse_team(data: dict[str, Any]) -> TeamSpec:
@@ -297,17 +310,21 @@ def parse_scenario(data: dict[str, Any], base_dir: Path, path: Path | None = Non
     """
     sections = {"terrain", "traversability", "team", "limits"}
     check_keys(data, "scenario", {"name"}, sections | _OPTIONAL_SECTIONS)
-    name = _name(data)
-    terrain = _parse_terrain(table(data, "terrain", "scenario"), base_dir)
+    name = folder_name(data)
+    terrain, prior, sensing = _parse_maps(data, base_dir)
     traversability = _parse_traversability(data)
     team = _parse_team(data)
     limits = _parse_limits(data)
+    if sensing.range_m <= limits.collision_threshold_m:
+        raise ScenarioError(f"[sensing].range_m ({sensing.range_m:g}) must exceed [limits]."
+                            f"collision_threshold_m ({limits.collision_threshold_m:g}): a robot "
+                            "would collide before it senses the obstacle")
     obj, robot, sim = _parse_object(data), _parse_robot(data), _parse_simulation(data)
     _check_episode_length(limits, sim)
     description = string(data, "description", "scenario", default="")
     return Scenario(name=name, terrain=terrain, traversability=traversability, team=team,
                     limits=limits, object=obj, robot=robot, simulation=sim,
-                    description=description, path=path)
+                    description=description, path=path, prior=prior, sensing=sensing)
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -364,7 +381,8 @@ def load_map_spec(path: str | Path) -> Scenario | MapSpec:
         return load_scenario(path)
     try:
         check_keys(data, "scenario", {"name", "terrain", "traversability"}, _OPTIONAL_SECTIONS)
-        terrain = _parse_terrain(table(data, "terrain", "scenario"), path.parent)
-        return MapSpec(_name(data), terrain, _parse_traversability(data), path.resolve())
+        terrain, prior, _ = _parse_maps(data, path.parent)
+        return MapSpec(folder_name(data), terrain, _parse_traversability(data), path.resolve(),
+                       prior)
     except ScenarioError as exc:
         raise ScenarioError(f"{path.name}: {exc}") from None

@@ -1,4 +1,4 @@
-"""Scenario dataclasses: terrain, traversability, team, limits, object, robot, simulation."""
+"""Scenario dataclasses: terrain, rocks, prior map, sensing, team, limits, object, robot."""
 
 from __future__ import annotations
 
@@ -52,6 +52,31 @@ class FbmSpec:
 
 
 @dataclass(frozen=True)
+class RockFieldSpec:
+    """A field of rocks added to the ground truth (Golombek & Rapp 1997, JGR 102(E2)).
+
+    The cumulative fractional area covered by rocks of diameter >= D is
+    F_k(D) = k exp(-q(k) D), q(k) = 1.79 + 0.152 / k (`testbed.terrain.rocks`).
+
+    Attributes:
+        abundance: k, the total fractional area covered by rocks, in [0, 1] (0.02 at Phoenix,
+            0.05 at Spirit, 0.19 at Pathfinder; 0 draws none).
+        seed: Seed of the draw.
+        diameter_m: (min, max) diameter of the rocks drawn, in [m].
+        height_ratio: A rock's height over its diameter (about 0.5: Golombek et al. 2003,
+            2008).
+        detect_m: Rocks of at least this diameter, in [m], are resolved from orbit and so are
+            on the prior map too; smaller ones are on the ground only.
+    """
+
+    abundance: float
+    seed: int
+    diameter_m: tuple[float, float] = (0.5, 3.0)
+    height_ratio: float = 0.5
+    detect_m: float = 1.5
+
+
+@dataclass(frozen=True)
 class TerrainSpec:
     """Where the elevation map comes from.
 
@@ -64,6 +89,7 @@ class TerrainSpec:
         path: Absolute path of the .npy or GeoTIFF file.
         window: (col_off, row_off, width, height) pixel window of a DEM, or None.
         band: Raster band of a DEM (1-based).
+        rocks: A rock field on top of the elevation (the ground truth's only), or None.
     """
 
     source: str
@@ -74,6 +100,19 @@ class TerrainSpec:
     path: Path | None = None
     window: tuple[int, int, int, int] | None = None
     band: int = 1
+    rocks: RockFieldSpec | None = None
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    """What each robot senses of the true terrain.
+
+    Attributes:
+        range_m: A robot senses the obstacle region only within this distance of itself,
+            in [m]; beyond it, it sees no obstacle (inf: unlimited).
+    """
+
+    range_m: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -194,7 +233,12 @@ class SimulationSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete, validated scenario."""
+    """A complete, validated scenario.
+
+    ``terrain`` is the ground truth (simulated, sensed, collided with); ``prior`` is the map
+    that plans are made on, when it is another (None: the truth before its rocks, with the
+    rocks resolved from orbit, `RockFieldSpec.detect_m`).
+    """
 
     name: str
     terrain: TerrainSpec
@@ -206,6 +250,8 @@ class Scenario:
     simulation: SimulationSpec
     description: str = ""
     path: Path | None = None
+    prior: TerrainSpec | None = None
+    sensing: SensingSpec = field(default_factory=SensingSpec)
 
 
 @dataclass(frozen=True)
@@ -220,6 +266,7 @@ class MapSpec:
     terrain: TerrainSpec
     traversability: TraversabilitySpec
     path: Path | None = None
+    prior: TerrainSpec | None = None
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,8 @@ from testbed.sim.layout import Layout, build_layout
 from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.nearest import NearestObstacle
-from testbed.terrain.sources import build_elevation
+from testbed.terrain.rocks import KeepClear, Rocks
+from testbed.terrain.sources import build_maps
 from testbed.terrain.traversability import TraversabilityMap, analyze
 
 _ROBOT_XML = "robot.xml"
@@ -77,15 +78,41 @@ class World:
 
     Build one with `build_world`. The MjModel is compiled lazily, so kinematic-only users do
     not pay for it.
+
+    ``elevation`` and ``tmap`` are the ground truth: simulated, sensed and collided with.
+    ``prior_elevation`` and ``prior_tmap`` are the map plans are made on (on the truth's
+    grid); they are the very same objects as the truth's where the scenario has neither a
+    [prior] nor rocks. ``rocks`` are the rocks on the truth (None without [terrain.rocks]),
+    ``unmapped_rocks`` those of them missing from the prior.
     """
 
     def __init__(self, scenario: Scenario, elevation: ElevationMap, tmap: TraversabilityMap,
-                 layout: Layout) -> None:
+                 layout: Layout, prior_elevation: ElevationMap | None = None,
+                 prior_tmap: TraversabilityMap | None = None, rocks: Rocks | None = None,
+                 unmapped_rocks: Rocks | None = None) -> None:
         self.scenario = scenario
         self.elevation = elevation
         self.tmap = tmap
         self.layout = layout
         self.nearest = NearestObstacle(tmap)
+        self.prior_elevation = elevation if prior_elevation is None else prior_elevation
+        self.prior_tmap = tmap if prior_tmap is None else prior_tmap
+        self.rocks = rocks
+        self.unmapped_rocks = unmapped_rocks
+
+    @property
+    def sensing_range_m(self) -> float:
+        """A robot senses the true obstacle region within this distance, in [m] (inf: all)."""
+        return self.scenario.sensing.range_m
+
+    @cached_property
+    def prior_ground(self) -> ElevationMap:
+        """The prior map with NoData filled from the nearest valid cell (`ground`'s twin, for
+        planners that read the surface, e.g. its tilt)."""
+        if self.prior_elevation is self.elevation:
+            return self.ground
+        e = self.prior_elevation
+        return ElevationMap(filled_elevation(e), e.dx, e.dy, source=e.source)
 
     @cached_property
     def ground(self) -> ElevationMap:
@@ -271,7 +298,7 @@ def analysed_terrain(spec: Scenario | MapSpec) -> tuple[ElevationMap, Traversabi
         TerrainError: For a bad terrain source, named by the scenario file.
     """
     try:
-        elevation = build_elevation(spec.terrain)
+        elevation = build_maps(spec.terrain, spec.prior).truth
         tmap = analyze(elevation, spec.traversability.patch_half_width,
                        spec.traversability.max_slope_deg)
     except TerrainError as exc:
@@ -291,11 +318,22 @@ def build_world(scenario: Scenario) -> World:
     """
     try:
         layout = build_layout(scenario)
-        elevation = build_elevation(scenario.terrain)
-        tmap = analyze(elevation, scenario.traversability.patch_half_width,
-                       scenario.traversability.max_slope_deg)
+        tr, team = scenario.traversability, scenario.team
+        maps = build_maps(scenario.terrain, scenario.prior, KeepClear(
+            np.concatenate([team.initial, team.target]), scenario.limits.collision_threshold_m,
+            tr.patch_half_width))
+        elevation = maps.truth
+        tmap = analyze(elevation, tr.patch_half_width, tr.max_slope_deg)
         check_placement(scenario, elevation, tmap)
-        world = World(scenario, elevation, tmap, layout)
+        prior_tmap = tmap
+        if maps.prior is not elevation:
+            prior_tmap = analyze(maps.prior, tr.patch_half_width, tr.max_slope_deg)
+            try:
+                check_placement(scenario, maps.prior, prior_tmap)
+            except ScenarioError as exc:
+                raise ScenarioError(f"on the prior map: {exc}") from None
+        world = World(scenario, elevation, tmap, layout, maps.prior, prior_tmap, maps.rocks,
+                      maps.unmapped_rocks)
         check_clearance(world)
     except (ScenarioError, TerrainError) as exc:
         if scenario.path is None:
@@ -310,9 +348,10 @@ def load_world(path: str | Path) -> World:
 
 
 def check_clearance(world: World) -> None:
-    """Check that every start and target is farther than the collision threshold from every
-    obstacle cell, measured as the collision rule does, to the cell's nearest point (an
-    episode would otherwise end in a collision at once, or never succeed).
+    """Check that every start and target is farther than the collision threshold from the
+    obstacle region, measured as the collision rule does: to the nearest point of an obstacle
+    cell or of the map's edge (an episode would otherwise end in a collision at once, or never
+    succeed).
 
     Raises:
         ScenarioError: Naming the first robot and position that fails.
@@ -321,8 +360,9 @@ def check_clearance(world: World) -> None:
     thr = sc.limits.collision_threshold_m
     field = ClearanceField([world.tmap])  # one KD-tree for both sets of positions
     for label, pts in (("initial", sc.team.initial), ("target", sc.team.target)):
-        dist = field.sense(np.asarray(pts, float)[None])[2][0]
-        for i in np.nonzero(dist <= thr)[0]:
+        _, dist, cells = field.sense(np.asarray(pts, float)[None])
+        for i in np.nonzero(dist[0] <= thr)[0]:
+            what = "an obstacle" if cells[0, i] <= dist[0, i] else "the map's edge"
             raise ScenarioError(f"[team].{label}: robot {i + 1} at {pts[i].tolist()} is "
-                                f"{dist[i]:.2f} m from an obstacle, within the collision "
+                                f"{dist[0, i]:.2f} m from {what}, within the collision "
                                 f"threshold ({thr:g} m)")

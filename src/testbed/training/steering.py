@@ -26,12 +26,13 @@ RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": Tru
 # the settings that only steer the robots; the others shape the plan itself
 STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "lookahead_on_plan")
 _FLAGS = ("lookahead_on_plan",)  # yes-or-no settings: NAME=true|false (or 1|0)
+_OPTIONAL = ("heed_below_plan_m", "tilt_margin_deg")  # settings that NAME=none switches off
 
 
 def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
             ) -> dict[str, Any]:
     """``NAME=VALUE`` items as {NAME: value}: a number, true or false for a yes-or-no
-    setting, None for ``heed_below_plan_m=none`` (the rule off)."""
+    setting, None for ``heed_below_plan_m=none`` or ``tilt_margin_deg=none`` (off)."""
     values: dict[str, Any] = {}
     rest = []
     for item in items:
@@ -41,7 +42,7 @@ def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
             if text not in ("true", "1", "false", "0"):
                 raise SettingError(f"--{flag} {item!r}: the value must be true or false")
             values[name] = text in ("true", "1")
-        elif name == "heed_below_plan_m" and text == "none":
+        elif name in _OPTIONAL and text == "none":
             values[name] = None
         else:
             rest.append(item)
@@ -50,7 +51,8 @@ def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
 
 def parse_guidance(items: tuple[str, ...] | list[str]) -> Guidance:
     """The default `Guidance` with ``NAME=VALUE`` overrides (NAME: one of its fields;
-    ``lookahead_on_plan=true|false``, ``heed_below_plan_m=none`` for its default, off).
+    ``lookahead_on_plan=true|false``, ``heed_below_plan_m=none`` for its default, off,
+    ``tilt_margin_deg=none`` for plans blind to the tilt).
 
     Raises:
         SettingError: For an unknown name or a value `Guidance` refuses.

@@ -1,0 +1,287 @@
+"""The re-planning guided GFS: a guided team that learns the ground as it drives and re-plans.
+
+Each robot starts from the plan made on the prior map (`testbed.planning.guide`). As it drives
+it senses the true ground within its sensing range and shares it over the modelled link
+(`testbed.control.knowledge`), so every robot holds the same map and the same team positions
+at every step. Every robot checks the plan against that map in the same way, so they re-plan
+together and to the same plan: where the team's remaining plan, within ``horizon_m`` of the
+team's place on it, comes within the collision threshold plus ``replan_slack_m`` of a newly
+known obstacle, or passes a robot over a newly sensed height (a rock too small to be an
+obstacle) where the object's static tilt on the shared surface is over the limit less the
+plan's tilt margin, it re-plans the stretch from the team's pose (fitted to the shared positions)
+to a pose of the old plan ``rejoin_m`` beyond the last blocked place, on a window of the map
+around them (`testbed.planning.local`; a wider window, then the whole map, where that has no
+plan), and splices it in. The FIS1/FIS2 deadlock (FIS1 pulling to a look-ahead point behind an
+obstacle, FIS2 pushing back, the rigid object standing still) is detected from the same
+shared positions: a team whose place on its plan has moved less than ``stall_m`` in
+``stall_s`` re-plans from where it stands with ``stall_extra_m`` more clearance, so the new
+stretch leaves room around what held it. Each robot then steers along its own path of the
+plan as the guided GFS does (`testbed.control.guided.GuidedGFS`, its heed rule reading the
+path's clearance on the shared map).
+
+Planning takes no simulated time (the simulation waits for it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
+from testbed.control.knowledge import Link, TeamKnowledge
+from testbed.control.sensing import Observation
+from testbed.planning.guide import Guidance, guide_plan
+from testbed.planning.local import (
+    centre_along,
+    dense_poses,
+    fit_pose,
+    plan_between,
+    robot_paths,
+    splice,
+)
+from testbed.planning.tilt import max_tilt
+
+if TYPE_CHECKING:
+    from testbed.control.gfs import GFSController
+    from testbed.sim.world import World
+
+
+@dataclass(frozen=True)
+class Replanning:
+    """When and how a guided team re-plans.
+
+    Attributes:
+        horizon_m: How far ahead of the team's place the plan is checked, in [m] of the
+            object centre's travel.
+        replan_slack_m: A plan point nearer than the collision threshold plus this to a newly
+            known obstacle (the nearest point of its cell) is blocked, in [m].
+        rejoin_m: The re-planned stretch rejoins the old plan this far beyond its last blocked
+            place, in [m].
+        window_m: Room around the stretch's ends on the window it is planned on, in [m].
+        stall_s: A team whose place on the plan moved less than ``stall_m`` in this long is
+            stalled, in [s].
+        stall_m: See ``stall_s``, in [m].
+        stall_extra_m: A stalled team re-plans with this much more clearance, in [m].
+        link: The broadcast the robots share their sensing and positions over.
+    """
+
+    horizon_m: float = 30.0
+    replan_slack_m: float = 0.3
+    rejoin_m: float = 8.0
+    window_m: float = 12.0
+    stall_s: float = 8.0
+    stall_m: float = 0.5
+    stall_extra_m: float = 0.3
+    link: Link = field(default_factory=Link)
+
+
+@dataclass
+class _Team:
+    """One episode's team: what it knows, its plan, and how it is getting on."""
+
+    world: World
+    knowledge: TeamKnowledge
+    poses: np.ndarray  # (M, 3) the plan's dense poses
+    along: np.ndarray  # (M,) the centre's distance along them [m]
+    place: int = 0  # the team's place on the plan (an index of poses)
+    replans: int = 0
+    stalls: int = 0
+    best: float = 0.0  # the farthest place reached since the stall window began [m]
+    since: float = 0.0  # when that window began [s]
+    log: list[tuple[float, str]] = field(default_factory=list)
+
+
+class ReplanningGFS:
+    """A guided GFS bound to its worlds that re-plans as its robots learn the ground.
+
+    Args:
+        gfs: The fuzzy controller.
+        guidance: How the plans are made and steered along.
+        worlds: One world per episode.
+        replanning: When and how to re-plan.
+    """
+
+    name = "gfs-guided"
+
+    def __init__(self, gfs: GFSController, guidance: Guidance, worlds: Sequence[World],
+                 replanning: Replanning | None = None) -> None:
+        self.gfs, self.guidance = gfs, guidance
+        self.rules = replanning or Replanning()
+        self.teams = [self._team(w) for w in worlds]
+        self.inner = self._steer()
+
+    def _team(self, world: World) -> _Team:
+        offsets = world.layout.offsets
+        plan = guide_plan(world, self.guidance)
+        if plan is not None:
+            poses = dense_poses(plan.poses, offsets)
+        else:  # no plan on the prior: a straight move (the reactive GFS, until it re-plans)
+            s, g = world.layout.start, world.layout.goal
+            poses = dense_poses(np.array([[s.x, s.y, s.yaw], [g.x, g.y, g.yaw]]), offsets)
+        link = Link(**{**self.rules.link.__dict__})
+        knowledge = TeamKnowledge(world.prior_tmap, world.tmap, world.sensing_range_m, link,
+                                  world.scenario.name, world.prior_ground, world.ground)
+        return _Team(world, knowledge, poses, centre_along(poses))
+
+    def _paths(self, team: _Team) -> RobotPaths:
+        paths = RobotPaths.of(robot_paths(team.poses, team.world.layout.offsets), SPACING_M)
+        return paths.with_clearance(team.knowledge.shared_map())
+
+    def _steer(self) -> GuidedGFS:
+        return GuidedGFS.steered(self.gfs, [self._paths(t) for t in self.teams], self.guidance)
+
+    def link_record(self, e: int) -> dict:
+        """What episode e's link carried and how its team re-planned (for metrics.json)."""
+        t = self.teams[e]
+        return {**t.knowledge.link.to_dict(), "messages": t.knowledge.messages,
+                "resends": t.knowledge.resends, "replans": t.replans, "stalls": t.stalls,
+                "events": [f"{s:.1f} s: {what}" for s, what in t.log]}
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        """(B, N, 2) commands: each team learns, re-plans where it must, then steers."""
+        changed = []
+        for row, e in enumerate(np.asarray(obs.episode, dtype=np.intp)):
+            team = self.teams[e]
+            dt = team.world.scenario.simulation.control_dt_s
+            k = int(round(float(obs.time_s[row]) / dt))
+            if self._update(team, k, float(obs.time_s[row]), obs.position[row]):
+                changed.append(e)
+        if changed:
+            old = self.inner
+            self.inner = self._steer()
+            self.inner._place[:] = old._place  # the others keep their places
+            self.inner._place[changed] = 0  # a new plan starts where its team is
+        return self.inner(obs)
+
+    def _update(self, team: _Team, k: int, t: float, positions: np.ndarray) -> bool:
+        """One step of a team's knowledge; True where its plan changed."""
+        new = team.knowledge.step(k, positions)
+        if team.knowledge.positions is None:
+            return False
+        offsets = team.world.layout.offsets
+        here = fit_pose(team.knowledge.positions, offsets)
+        self._locate(team, here)
+        thr = team.world.scenario.limits.collision_threshold_m
+        if new.size:
+            blocked = self._blocked(team, new, thr + self.rules.replan_slack_m)
+            if blocked is not None and self._replan(team, here, blocked, thr, "blocked"):
+                return True
+        if team.knowledge.bumps.size and self.guidance.tilt_margin_deg is not None:
+            tilted = self._tilted(team, team.knowledge.bumps)
+            if tilted is not None and self._replan(team, here, tilted, thr, "tilted"):
+                return True
+        at_end = team.along[-1] - team.along[team.place] < self.guidance.lookahead_m
+        if team.along[team.place] >= team.best + self.rules.stall_m or at_end:
+            team.best, team.since = team.along[team.place], t
+        elif t - team.since >= self.rules.stall_s:
+            team.stalls += 1
+            team.best, team.since = team.along[team.place], t
+            if self._replan(team, here, team.place, thr + self.rules.stall_extra_m, "stalled"):
+                return True
+        return False
+
+    def _locate(self, team: _Team, here: np.ndarray) -> None:
+        """Move the team's place to the plan pose nearest its fitted pose, looking ahead only
+        (at most ``horizon_m``), so that a plan passing near itself does not make it jump."""
+        ahead = np.flatnonzero(team.along <= team.along[team.place] + self.rules.horizon_m)
+        ahead = ahead[ahead >= team.place]
+        gap = np.hypot(*(team.poses[ahead, :2] - here[:2]).T)
+        team.place = int(ahead[gap.argmin()])
+
+    def _blocked(self, team: _Team, cells: np.ndarray, reach: float) -> int | None:
+        """The last index of the plan ahead (within the horizon) that a robot's path passes
+        within ``reach`` of one of these obstacle cells (flat indices), or None."""
+        tm = team.knowledge.truth
+        nx = tm.traversable.shape[1]
+        centres = np.column_stack([(cells % nx) * tm.dx, (cells // nx) * tm.dy])
+        half = 0.5 * math.hypot(tm.dx, tm.dy)
+        ahead = self._ahead(team)
+        pts = robot_paths(team.poses[ahead], team.world.layout.offsets)  # (A, N, 2)
+        d, _ = cKDTree(centres).query(pts.reshape(-1, 2))
+        near = (d.reshape(pts.shape[:2]) - half <= reach).any(axis=1)
+        return int(ahead[near].max()) if near.any() else None
+
+    def _ahead(self, team: _Team) -> np.ndarray:
+        """Indices of the plan's poses from the team's place to ``horizon_m`` on."""
+        return np.flatnonzero((np.arange(len(team.along)) >= team.place)
+                              & (team.along <= team.along[team.place] + self.rules.horizon_m))
+
+    def _tilted(self, team: _Team, cells: np.ndarray) -> int | None:
+        """The last index of the plan ahead where a robot passes within a cell of a newly
+        sensed height and the object's static tilt on the shared surface is over the limit
+        less the margin (a rock too small to be an obstacle, under a robot), or None."""
+        tm = team.knowledge.truth
+        nx = tm.traversable.shape[1]
+        centres = np.column_stack([(cells % nx) * tm.dx, (cells // nx) * tm.dy])
+        ahead = self._ahead(team)
+        offsets = team.world.layout.offsets
+        pts = robot_paths(team.poses[ahead], offsets)
+        d, _ = cKDTree(centres).query(pts.reshape(-1, 2))
+        near = (d.reshape(pts.shape[:2]) <= 1.5 * max(tm.dx, tm.dy)).any(axis=1)
+        if not near.any():
+            return None
+        limit = team.world.scenario.limits.max_tilt_deg - self.guidance.tilt_margin_deg
+        tilt = max_tilt(team.knowledge.shared_ground(), team.poses[ahead[near]], offsets)
+        over = ahead[near][tilt > limit]
+        return int(over.max()) if over.size else None
+
+    def _replan(self, team: _Team, here: np.ndarray, last: int, clearance: float,
+                why: str) -> bool:
+        """Re-plan from the fitted pose to the old plan beyond index ``last``; True if done."""
+        r = self.rules
+        goal_i = int(np.searchsorted(team.along, team.along[last] + r.rejoin_m))
+        goal_i = min(goal_i, len(team.poses) - 1)
+        start = here.copy()
+        start[2] = team.poses[team.place, 2] + math.remainder(
+            here[2] - team.poses[team.place, 2], 2 * math.pi)  # the plan's turn, unwrapped
+        shared, ground = team.knowledge.shared_map(), team.knowledge.shared_ground()
+        g = self.guidance
+        tilt = None if g.tilt_margin_deg is None else team.world.scenario.limits.max_tilt_deg
+        for window in (r.window_m, 3 * r.window_m, 0.0):
+            new = plan_between(shared, ground, team.world.layout.offsets, start,
+                               team.poses[goal_i], clearance, window, g.margin_m,
+                               g.margin_weight, tilt, g.spacing_m, g.headings)
+            if new is not None:
+                break
+        team.replans += 1
+        t = team.knowledge.positions_step * team.world.scenario.simulation.control_dt_s
+        if new is None:
+            team.log.append((t, f"{why}: no plan, the old one kept"))
+            return False
+        team.poses = splice(team.poses, goal_i, new)
+        team.along = centre_along(team.poses)
+        team.place, team.best, team.since = 0, 0.0, t
+        team.log.append((t, f"{why}: re-planned {len(new)} poses"))
+        return True
+
+
+def replanning_of(data: object) -> Replanning:
+    """A `Replanning` from a controller file's ``replanning`` object (its ``link`` too).
+
+    Raises:
+        ValueError: For an unknown key or a bad value.
+    """
+    if not isinstance(data, dict):
+        raise ValueError("'replanning' must be an object")
+    valid = set(Replanning.__dataclass_fields__)
+    unknown = sorted(set(data) - valid)
+    if unknown:
+        raise ValueError(f"unknown replanning setting {unknown[0]!r} (valid: "
+                         f"{', '.join(sorted(valid))})")
+    values = dict(data)
+    if "link" in values:
+        link = values["link"]
+        if not isinstance(link, dict) or set(link) - set(Link.__dataclass_fields__):
+            raise ValueError(f"'replanning.link' must be an object with keys of "
+                             f"{', '.join(Link.__dataclass_fields__)}")
+        values["link"] = Link(**link)
+    for name, value in values.items():
+        if name != "link" and (not isinstance(value, int | float) or isinstance(value, bool)
+                               or not math.isfinite(value) or value < 0):
+            raise ValueError(f"replanning {name!r} must be a finite number >= 0, got {value!r}")
+    return Replanning(**values)

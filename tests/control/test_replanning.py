@@ -1,0 +1,195 @@
+"""The re-planning guided GFS: shared knowledge over a modelled link, local re-plans, and a
+team that gets round a rock its map did not show."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from testbed.control.files import load_controller
+from testbed.control.knowledge import Link, TeamKnowledge
+from testbed.control.replanning import Replanning, ReplanningGFS, replanning_of
+from testbed.episodes.metrics import episode_metrics
+from testbed.episodes.runner import run_episode
+from testbed.planning.guide import Guidance
+from testbed.planning.local import centre_along, dense_poses, fit_pose, plan_between, splice
+from testbed.planning.moves import robots
+from testbed.scenario.load import load_scenario
+from testbed.sim.world import build_world
+from testbed.terrain.elevation import ElevationMap
+from testbed.terrain.traversability import TraversabilityMap
+
+from _support import REPO
+
+SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+
+
+def _maps(n: int = 61, rock: tuple[int, int] | None = (30, 30)) -> tuple:
+    prior = np.ones((n, n), dtype=bool)
+    truth = prior.copy()
+    if rock is not None:
+        truth[rock[0] - 2:rock[0] + 3, rock[1] - 2:rock[1] + 3] = False
+    make = lambda t: TraversabilityMap(np.where(t, 0.0, 10.0), t, 0.5, 0.5, 3.0, 2)  # noqa: E731
+    return make(prior), make(truth)
+
+
+def test_a_robots_scan_reaches_the_team_only_over_the_link() -> None:
+    """A robot 12 m from a rock with an 8 m range learns nothing; at 6 m it senses it, and the
+    shared map shows the rock only when the message arrives, delay_steps later."""
+    prior, truth = _maps()
+    k = TeamKnowledge(prior, truth, 8.0, Link(delay_steps=2), "t")
+    far = np.array([[3.0, 15.0]])  # 12 m west of the rock at (15, 15)
+    assert k.step(0, far).size == 0 and k.step(1, far).size == 0
+    assert k.step(2, far).size == 0 and k.traversable.all()  # delivered: nothing in range
+    near = np.array([[9.0, 15.0]])
+    assert k.step(3, near).size == 0 and k.step(4, near).size == 0
+    assert k.traversable.all()  # sent at 3, not yet arrived
+    new = k.step(5, near)
+    assert new.size == 25 and not k.traversable[28:33, 28:33].any()
+    np.testing.assert_array_equal(k.positions[0], near[0])
+    assert k.messages == 4 and k.positions_step == 5
+
+
+def test_an_unlimited_range_learns_the_whole_ground_at_the_first_delivery() -> None:
+    prior, truth = _maps()
+    k = TeamKnowledge(prior, truth, math.inf, Link(), "t")
+    assert not k.same_as_truth
+    assert k.step(0, np.array([[1.0, 1.0]])).size == 0
+    assert k.step(1, np.array([[1.0, 1.0]])).size == 25
+    np.testing.assert_array_equal(k.traversable, truth.traversable)
+    same = TeamKnowledge(truth, truth, math.inf, Link(), "t")
+    assert same.same_as_truth
+
+
+def test_lost_messages_arrive_later_and_the_losses_are_seeded() -> None:
+    prior, truth = _maps()
+    arrivals = []
+    for _ in range(2):
+        k = TeamKnowledge(prior, truth, 8.0, Link(loss=0.5, seed=3), "t")
+        got = [k.step(s, np.array([[9.0, 15.0]])).size for s in range(12)]
+        arrivals.append((got, k.resends))
+    assert arrivals[0] == arrivals[1] and arrivals[0][1] > 0
+    with pytest.raises(ValueError, match="loss"):
+        Link(loss=1.0)
+    with pytest.raises(ValueError, match="delay_steps"):
+        Link(delay_steps=0)
+
+
+def test_the_team_pose_is_fitted_to_its_robots_positions() -> None:
+    pose = np.array([12.0, -3.0, 2.5])
+    pts = robots(pose[None], SQUARE)[0]
+    np.testing.assert_allclose(fit_pose(pts, SQUARE), pose, atol=1e-12)
+    pts[2] = np.nan  # a robot not heard from yet
+    np.testing.assert_allclose(fit_pose(pts, SQUARE), pose, atol=1e-12)
+
+
+def test_a_local_plan_goes_round_a_new_rock_and_is_spliced_in() -> None:
+    _, truth = _maps()
+    ground = ElevationMap(np.zeros((61, 61)), 0.5, 0.5)
+    old = dense_poses(np.array([[4.0, 15.0, 0.0], [26.0, 15.0, 0.0]]), SQUARE)
+    goal_i = int(np.searchsorted(centre_along(old), 18.0))
+    new = plan_between(truth, ground, SQUARE, old[0], old[goal_i], 1.0, 8.0)
+    assert new is not None
+    np.testing.assert_allclose(new[0], old[0]) and np.testing.assert_allclose(new[-1],
+                                                                              old[goal_i])
+    rock = np.array([15.0, 15.0])
+    gap = np.hypot(*(robots(new, SQUARE) - rock).transpose(2, 0, 1)).min()
+    assert gap > 1.0 + 1.25  # every robot beyond the threshold of the rock's 2.5 m cells
+    whole = splice(old, goal_i, new)
+    assert len(whole) == len(new) + len(old) - goal_i - 1
+    np.testing.assert_allclose(whole[-1], old[-1])
+    assert plan_between(truth, ground, SQUARE, old[0], old[goal_i], 1.0, 0.5) is None
+
+
+@pytest.fixture
+def hidden_rock(write_scenario, flat_doc):
+    """The flat 30 m map with a mesa on the team's straight way that its prior lacks."""
+    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
+                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
+    flat_doc["prior"] = dict(flat_doc["terrain"])
+    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
+        {"shape": "disc", "center": [15.0, 15.5], "radius": 0.6, "height_m": 0.6}]}
+    flat_doc["sensing"] = {"range_m": 8.0}
+    return build_world(load_scenario(write_scenario(flat_doc)))
+
+
+def _guided(replanning: Replanning | None):
+    ctrl, _ = load_controller(str(REPO / "models" / "controller_guided.json"))
+    return type(ctrl)(ctrl.gfs, ctrl.guidance, replanning=replanning)
+
+
+def test_a_team_that_re_plans_gets_round_a_rock_its_map_lacked(hidden_rock) -> None:
+    """On its prior's plan (the straight line) the guided GFS meets the rock; re-planning on
+    what its robots sensed, it goes round, and metrics.json records the link and re-plans."""
+    assert hidden_rock.tmap.obstacles.any() and not hidden_rock.prior_tmap.obstacles.any()
+    blind = episode_metrics(run_episode(hidden_rock, _guided(None), "kinematic"), hidden_rock)
+    assert not blind.success and blind.link is None
+    result = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
+    m = episode_metrics(result, hidden_rock)
+    assert m.success, m.end_note()
+    assert m.link["replans"] >= 1 and m.link["delay_steps"] == 1 and m.link["messages"] > 0
+    assert m.min_obstacle_distance_m > 1.0
+
+
+def test_a_robots_command_moves_only_with_what_a_message_carried(hidden_rock) -> None:
+    """At a step, changing another robot's position (and so its scan) leaves every other
+    robot's command as it was: that robot's news reaches them one step later."""
+    from testbed.control.sensing import Sensor
+    from testbed.sim.physics import make_backend
+
+    bound = _guided(Replanning()).bind([hidden_rock])
+    backend = make_backend("kinematic", [hidden_rock])
+    sensor = Sensor([hidden_rock])
+    state = backend.reset()
+    goals = np.stack([hidden_rock.scenario.team.target])
+    for k in range(40):  # drive up to the rock, re-planning on the way
+        obs = sensor.observe(state, goals, None, k * 0.1)
+        cmd = bound(obs)
+        state = backend.step(cmd, np.array([True]))
+    obs = sensor.observe(state, goals, None, 4.0)
+    moved = copy.deepcopy(obs.position)
+    moved[0, 2] += [0.7, -0.4]  # robot 2 elsewhere: its scan differs too
+    a, b = copy.deepcopy(bound), copy.deepcopy(bound)
+    other = type(obs)(**{**obs.__dict__, "position": moved})
+    ca, cb = a(obs), b(other)
+    np.testing.assert_array_equal(ca[0, [0, 1, 3]], cb[0, [0, 1, 3]])
+    ka, kb = a.teams[0].knowledge, b.teams[0].knowledge
+    np.testing.assert_array_equal(ka.positions, kb.positions)  # what the team knows of it
+    np.testing.assert_array_equal(ka.known, kb.known)
+    assert a.teams[0].replans >= 1  # it had re-planned on the way: the check is not idle
+    later = {"time_s": obs.time_s + 0.1}
+    a(type(obs)(**{**obs.__dict__, **later}))  # one step later the news has arrived
+    b(type(obs)(**{**other.__dict__, **later}))
+    assert not np.array_equal(ka.positions, kb.positions)
+
+
+def test_replanning_settings_are_checked() -> None:
+    assert replanning_of({"horizon_m": 20, "link": {"delay_steps": 2}}) == Replanning(
+        horizon_m=20, link=Link(delay_steps=2))
+    for bad, match in (({"horizon": 1}, "unknown replanning setting"),
+                       ({"rejoin_m": -1}, "rejoin_m"), ({"link": {"lag": 1}}, "link"),
+                       ({"link": {"loss": 2.0}}, "loss"), ([], "object")):
+        with pytest.raises(ValueError, match=match):
+            replanning_of(bad)
+
+
+def test_a_guided_file_with_replanning_loads_and_binds(tmp_path, hidden_rock) -> None:
+    import json
+
+    doc = json.loads((REPO / "models" / "controller_guided.json").read_text())
+    doc["replanning"] = {"link": {"delay_steps": 3}}
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(doc))
+    ctrl, _ = load_controller(str(path))
+    assert ctrl.replanning == Replanning(link=Link(delay_steps=3))
+    assert isinstance(ctrl.bind([hidden_rock]), ReplanningGFS)
+    doc["replanning"] = {"horizon_m": "far"}
+    path.write_text(json.dumps(doc))
+    from testbed.errors import ControllerFileError
+
+    with pytest.raises(ControllerFileError, match="horizon_m"):
+        load_controller(str(path))
+    assert Guidance().tilt_margin_deg == 0.5
