@@ -1,4 +1,4 @@
-"""Benchmark: the same short training on each executor, on this machine.
+"""Benchmark: the same short training on each executor, on the machine it runs on.
 
 Run: ``python bench/bench_executors.py [--generations 2] [--workers 2] [--physics mujoco]``.
 

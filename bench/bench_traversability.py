@@ -1,6 +1,6 @@
 """Benchmark: traversability (plane-fit slope, L = 2) against `gdaldem slope` on 2001 x 2001.
 
-Run: ``python bench/bench_traversability.py``. Both run in this process's session, side by side,
+Run: ``python bench/bench_traversability.py``. Both run in this one process, side by side,
 alternating, best of ``--repeat``; gdaldem (Debian gdal-bin, Horn's 3x3 method) is timed as
 a subprocess on a GeoTIFF of the same map, so its figure includes reading and writing files.
 """

@@ -13,7 +13,7 @@ candidate passes when, for each scenario (by default test-1..3, which share one 
   below the path the paper reports;
 * obstacles cover at least ``--min-obstacles`` of the map.
 
-With ``--rigid-band LO HI`` (the criterion of the test map since issue 16) the bound on the
+With ``--rigid-band LO HI`` (the criterion the test map was chosen by) the bound on the
 per-robot shortest paths is replaced by one on the rigid team's: the shortest collision-free
 motion of the whole team (`testbed.planning.lattice`, every robot more than the collision
 threshold from obstacles and the map's edge, the turn from start to target yaw included)

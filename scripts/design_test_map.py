@@ -14,7 +14,7 @@ from the other two lines:
 Each size is found by bisection on the rigid team's lattice-plan detour
 (`testbed.results.benchmark.rigid_ratio`: every robot more than the collision threshold from
 obstacles and the map's edge, the turn included), aiming at about the middle of the band of
-issue 16 (0.4-0.9 times the paper's detour). No controller takes part. The sizes the scenario
+the criterion (0.4-0.9 times the paper's detour). No controller takes part. The sizes the scenario
 files hold were picked from the bisection's trace and rounded (22.0 m, 2.75 m, 0.7 m);
 ``python scripts/design_map.py --rigid-band 0.4 0.9
 --hurst 0.9 --relief 1.1 --flat 2.5 --min-obstacles 0.05 --seeds 6 7`` then checks the files.

@@ -7,7 +7,7 @@ pose moved by 1e-9, the tolerances made from it (testbed.regression), the packag
 and, where this CPU has AVX-512, how far the same episodes land with NumPy's AVX-512 kernels
 switched off (as on a machine without them) against those tolerances.
 
-``--check`` prints the deviations of this machine's episodes from the stored goldens instead
+``--check`` prints the deviations of the episodes run here from the stored goldens instead
 of writing anything (exit status 1 if some value is outside its tolerance).
 
 ``--behaviour`` writes tests/golden/behaviour.json instead (half a minute), which

@@ -76,7 +76,7 @@ def test_test_scenarios_share_one_map() -> None:
 
 @pytest.mark.parametrize("name", ["test-1", "test-2", "test-3"])
 def test_the_rigid_detour_is_in_the_band_of_the_paper_detour(name: str) -> None:
-    """Issue 16's criterion for the test map: the rigid team's shortest collision-free motion
+    """The test map's criterion: the rigid team's shortest collision-free motion
     (the lattice plan, every robot more than the 1 m threshold from obstacles and the edge)
     detours 0.4 to 0.9 times what the paper's controller did."""
     from testbed.results.benchmark import rigid_ratio

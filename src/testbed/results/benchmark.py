@@ -132,7 +132,7 @@ def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bo
 
 def rigid_ratio(world: World) -> float:
     """The yardstick plan's total robot path over the straight lines' (inf without a plan):
-    the rigid team's shortest collision-free detour, as issue 16's test-map criterion reads it."""
+    the rigid team's shortest collision-free detour, as the test map's criterion reads it."""
     plan = plan_for(world)
     straight = float(np.linalg.norm(world.scenario.team.target - world.start_positions(),
                                     axis=1).sum())
@@ -350,6 +350,7 @@ def run_benchmark(settings: BenchmarkSettings, out: Path, executor: Any,  # noqa
         The summary (benchmark.json's document).
     """
     _check_settings(out, settings)
+    began = provenance(settings)  # the code and machine as the run (or its resume) began
     rows = read_rows(out)
     if (out / ROWS).exists():  # drop a line cut by a kill, so that new rows follow sound ones
         atomic_write_text(out / ROWS, "".join(json.dumps(r) + "\n" for r in rows))
@@ -368,7 +369,7 @@ def run_benchmark(settings: BenchmarkSettings, out: Path, executor: Any,  # noqa
             rows += new
         if on_progress is not None:
             on_progress(rows, len(items))
-    return write_results(rows, settings, out)
+    return write_results(rows, settings, out, began)
 
 
 def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
@@ -380,9 +381,10 @@ def item_label(item: tuple[str, Any]) -> str:
     return f"{item[0]}:{item[1]}"
 
 
-def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: Path
-                  ) -> dict[str, Any]:
-    """benchmark.json, summary.md and the plots, from the rows of every map."""
+def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: Path,
+                  began: dict[str, Any] | None = None) -> dict[str, Any]:
+    """benchmark.json, summary.md and the plots, from the rows of every map (``began``: the
+    provenance as the run began; default: as it ends)."""
     maps = [r for r in rows if r["controller"] == "map"]
     names = [name for name, _ in settings.controllers] + settings.planner_rows()
     doc = {"controllers": {name: stats([r for r in rows if r["controller"] == name])
@@ -390,7 +392,7 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
            "common": common_ratios(rows, names),
            "fault": settings.fault, "world": world_record(settings.to_dict()), "maps": len(maps),
            "plans_found": sum(bool(m["plan_found"]) for m in maps),
-           "settings": settings.to_dict(), "provenance": provenance(settings),
+           "settings": settings.to_dict(), "provenance": began or provenance(settings),
            "map_rows": maps}
     atomic_write_json(out / "benchmark.json", json_safe(doc))
     (out / "summary.md").write_text(summary(doc))
