@@ -21,7 +21,6 @@ import numpy as np
 
 from testbed.planning import guide, store
 from testbed.planning.guide import Guidance, guide_plan
-from testbed.planning.lattice import LatticePlanner
 from testbed.scenario.generate import generate, map_spec
 
 
@@ -42,8 +41,8 @@ def main() -> None:
             world = generate(seed, map_spec(seed, a.size)).world
             thr = world.scenario.limits.collision_threshold_m
             t0 = time.perf_counter()
-            planner = LatticePlanner(world.tmap, world.layout.offsets, thr, g.spacing_m,
-                                     g.headings, soft_m=g.margin_m, soft_weight=g.margin_weight)
+            planner = guide.world_planner(world, thr, g.spacing_m, g.headings, g.margin_m,
+                                          g.margin_weight, g.tilt_margin_deg, g.tilt_weight)
             t1 = time.perf_counter()
             graph = planner.graph()
             t2 = time.perf_counter()
@@ -63,7 +62,8 @@ def main() -> None:
                 assert (got is None) == (plan is None)
                 if plan is not None:
                     for f in fields(plan):
-                        assert np.array_equal(getattr(got, f.name), getattr(plan, f.name))
+                        assert np.array_equal(getattr(got, f.name), getattr(plan, f.name),
+                                              equal_nan=True)
             totals.append(t3 - t0)
             print(f"| gen-{seed} | {planner.nx * planner.ny * planner.headings:,} | "
                   f"{graph.nnz:,} | {t1 - t0:.2f} | {t2 - t1:.2f} | {t3 - t2:.2f} | "

@@ -11,7 +11,6 @@ BENCHMARKS.md.
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import subprocess
 import sys
@@ -40,18 +39,10 @@ BENCHMARKS = {
 def machine() -> str:
     """One line on the machine and the versions that decide the numbers."""
     sys.path.insert(0, str(HERE.parent / "src"))
-    from testbed._repo import package_versions
+    from testbed._repo import cpu_model, package_versions
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     versions = ", ".join(f"{k} {v}" for k, v in package_versions().items())
-    return f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}; {versions}"
+    return f"{cpu_model()}, {platform.system()} {platform.release()}; {versions}"
 
 
 def main() -> int:
