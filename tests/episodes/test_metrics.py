@@ -221,9 +221,10 @@ def test_a_team_that_reached_its_targets_over_the_tilt_limit_did_not_succeed(
     assert m.reached
     assert m.within_tilt_limit == (tilt_deg < 3.0) == m.success
     assert ("tilt over the limit" in m.end_label) == (tilt_deg >= 3.0)
+    tilt = max(m.max_abs_roll_deg, m.max_abs_pitch_deg)
     exact = episode_metrics(_episode(pos, quat, np.full((3, 4), 5.0)),
-                            _Team(start, start, max_tilt_deg=tilt_deg - 1e-6))
-    assert not exact.success  # just over a lower limit
+                            _Team(start, start, max_tilt_deg=tilt))
+    assert not exact.success and not exact.within_tilt_limit  # at the limit is not below it
 
 
 def test_path_lengths_are_planar_and_per_robot() -> None:

@@ -90,10 +90,10 @@ def _r(controller: str, map_: str, success: bool, ratio: float, energy: float,
 
 
 def test_energy_medians_are_over_successes_and_reached_is_its_own_count() -> None:
-    """Two successes (1 and 3 kJ) and a failure that burnt 50 kJ: the median is 2 kJ; an
+    """Two successes (1 and 3 kJ) and failures that burnt 50 and 60 kJ: the median is 2 kJ; an
     episode that reached its targets over the tilt limit counts as reached, not success."""
     rows = [_r("a", "m1", True, 1.0, 1000.0), _r("a", "m2", True, 1.1, 3000.0),
-            _r("a", "m3", False, 9.0, 50000.0), _r("a", "m4", False, 9.0, 7.0, reached=True)]
+            _r("a", "m3", False, 9.0, 50000.0), _r("a", "m4", False, 9.0, 60000.0, reached=True)]
     s = stats(rows)
     assert s["energy_j_median"] == 2000.0
     assert s["successes"] == 2 and s["reached"] == 3
