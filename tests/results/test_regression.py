@@ -264,3 +264,27 @@ def test_a_version_difference_is_named_in_the_failure() -> None:
     assert "mujoco" in out[-1] and "0.0.1 recorded" in out[-1]
     assert "scripts/setup.sh" in out[-1] and "scripts/upgrade.py" in out[-1]
     assert version_differences(package_versions()) == []
+
+
+def test_under_other_versions_the_goldens_give_one_failure_and_skip(tmp_path) -> None:
+    """With MuJoCo reported as another version (a plugin that patches what the package
+    reads), the version test is the one failure, naming it, and every golden comparison
+    skips, pointing at it."""
+    (tmp_path / "other_versions.py").write_text(
+        "import testbed._repo as repo\n"
+        "_real = repo.package_versions\n"
+        "def _other():\n"
+        "    versions = _real()\n"
+        "    versions['mujoco'] = '9.9.9'\n"
+        "    return versions\n"
+        "repo.package_versions = _other\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "other_versions", "-p", "no:cacheprovider",
+         "-rs", str(REPO / "tests" / "results" / "test_regression.py"), "-k",
+         "installed_versions or early_states or final_states or catches_real"],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    out = proc.stdout
+    assert "1 failed" in out and "11 skipped" in out, out[-3000:]
+    assert "mujoco 9.9.9 installed" in out and "see test_the_installed_versions" in out
