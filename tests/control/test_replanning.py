@@ -193,3 +193,21 @@ def test_a_guided_file_with_replanning_loads_and_binds(tmp_path, hidden_rock) ->
     with pytest.raises(ControllerFileError, match="horizon_m"):
         load_controller(str(path))
     assert Guidance().tilt_margin_deg == 0.5
+
+
+def test_with_hazards_a_sensed_bump_is_kept_clear_of_as_an_obstacle() -> None:
+    """A 0.1 m bump that the analysis leaves traversable: with ``hazard_m`` 0.05 the shared
+    map marks it (and a re-plan is due), without it only the shared surface learns it."""
+    prior, _ = _maps(rock=None)
+    truth = prior
+    flat = ElevationMap(np.zeros((61, 61)), 0.5, 0.5)
+    bumpy = np.zeros((61, 61))
+    bumpy[30, 30] = 0.1
+    ground = ElevationMap(bumpy, 0.5, 0.5)
+    near = np.array([[9.0, 15.0]])
+    for hazard, marked in ((0.05, True), (None, False), (0.2, False)):
+        k = TeamKnowledge(prior, truth, 8.0, Link(), "t", flat, ground, hazard)
+        k.step(0, near)
+        new = k.step(1, near)
+        assert (new.size == 1) == marked and k.traversable[30, 30] == (not marked)
+        assert k.shared_ground().elevation[30, 30] == 0.1 and k.bumps.size == 1

@@ -80,7 +80,8 @@ class TeamKnowledge:
 
     def __init__(self, prior: TraversabilityMap, truth: TraversabilityMap, range_m: float,
                  link: Link, name: str, prior_ground: ElevationMap | None = None,
-                 truth_ground: ElevationMap | None = None) -> None:
+                 truth_ground: ElevationMap | None = None, hazard_m: float | None = None
+                 ) -> None:
         if prior.traversable.shape != truth.traversable.shape:
             raise ValueError("the prior and the truth must share a grid")
         self.prior, self.truth, self.link = prior, truth, link
@@ -97,10 +98,15 @@ class TeamKnowledge:
         self.resends = 0
         self._pending: list[tuple[int, int, np.ndarray | None, np.ndarray]] = []
         self._rng = np.random.default_rng([int(link.seed), *name.encode()])
-        self._differs = prior.traversable != truth.traversable
         self._higher = np.zeros(prior.traversable.shape, dtype=bool)
+        # what a known cell is on the shared map: the truth's traversability, less the bumps
+        # the team treats as hazards (heights over ``hazard_m`` above the prior's)
+        self._target = truth.traversable.copy()
         if self.elevation is not None and self._true_z is not None:
             self._higher = np.abs(self._true_z - self.elevation) > BUMP_M
+            if hazard_m is not None:
+                self._target &= ~(self._true_z - self.elevation > hazard_m)
+        self._differs = prior.traversable != self._target
         self._disc = None if math.isinf(self.range_m) else _disc(self.range_m, truth.dx,
                                                                  truth.dy)
 
@@ -140,7 +146,7 @@ class TeamKnowledge:
             return np.zeros(0, dtype=np.intp)
         self._pending = [m for m in self._pending if m[0] > k]
         flat_known, flat_map = self.known.reshape(-1), self.traversable.reshape(-1)
-        truth = self.truth.traversable.reshape(-1)
+        truth = self._target.reshape(-1)
         new, bumps = [], []
         for _, i, cells, xy in due:
             self.messages += 1

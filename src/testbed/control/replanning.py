@@ -67,6 +67,9 @@ class Replanning:
             stalled, in [s].
         stall_m: See ``stall_s``, in [m].
         stall_extra_m: A stalled team re-plans with this much more clearance, in [m].
+        hazard_m: A sensed height this far above the prior's is a hazard the plan keeps the
+            clearance from, as from an obstacle (a rock too small for the analysis, which
+            tilts the object when a robot drives over it), in [m]; None: none.
         link: The broadcast the robots share their sensing and positions over.
     """
 
@@ -77,6 +80,7 @@ class Replanning:
     stall_s: float = 8.0
     stall_m: float = 0.5
     stall_extra_m: float = 0.3
+    hazard_m: float | None = None
     link: Link = field(default_factory=Link)
 
 
@@ -125,7 +129,8 @@ class ReplanningGFS:
             poses = dense_poses(np.array([[s.x, s.y, s.yaw], [g.x, g.y, g.yaw]]), offsets)
         link = Link(**{**self.rules.link.__dict__})
         knowledge = TeamKnowledge(world.prior_tmap, world.tmap, world.sensing_range_m, link,
-                                  world.scenario.name, world.prior_ground, world.ground)
+                                  world.scenario.name, world.prior_ground, world.ground,
+                                  self.rules.hazard_m)
         return _Team(world, knowledge, poses, centre_along(poses))
 
     def _paths(self, team: _Team) -> RobotPaths:
@@ -281,6 +286,8 @@ def replanning_of(data: object) -> Replanning:
                              f"{', '.join(Link.__dataclass_fields__)}")
         values["link"] = Link(**link)
     for name, value in values.items():
+        if name == "hazard_m" and value is None:
+            continue
         if name != "link" and (not isinstance(value, int | float) or isinstance(value, bool)
                                or not math.isfinite(value) or value < 0):
             raise ValueError(f"replanning {name!r} must be a finite number >= 0, got {value!r}")
