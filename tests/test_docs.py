@@ -10,7 +10,7 @@ from _support import REPO
 
 # words of how the project was made, which a user cannot know
 PROCESS = re.compile(r"\b(stops? \d+|issues? \d+|sessions?\b)|/tmp/|this machine", re.I)
-PRODUCT = [REPO / "README.md", REPO / "BENCHMARKS.md", REPO / "docs" / "design.md",
+PRODUCT = [REPO / "README.md", REPO / "BENCHMARKS.md", *sorted((REPO / "docs").glob("*.md")),
            *sorted((REPO / "scenarios").glob("*.toml")),
            *sorted((REPO / "src" / "testbed").rglob("*.py")),
            *sorted((REPO / "bench").glob("*.py"))]
