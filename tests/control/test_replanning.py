@@ -211,3 +211,21 @@ def test_with_hazards_a_sensed_bump_is_kept_clear_of_as_an_obstacle() -> None:
         new = k.step(1, near)
         assert (new.size == 1) == marked and k.traversable[30, 30] == (not marked)
         assert k.shared_ground().elevation[30, 30] == 0.1 and k.bumps.size == 1
+
+
+def test_a_teams_episode_does_not_depend_on_its_batch(hidden_rock, write_scenario,
+                                                       flat_doc) -> None:
+    """Alone, or beside another team that re-plans at other times, the same episode."""
+    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
+                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
+    flat_doc["prior"] = dict(flat_doc["terrain"])
+    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
+        {"shape": "disc", "center": [19.0, 14.5], "radius": 0.6, "height_m": 0.6}]}
+    flat_doc["sensing"] = {"range_m": 8.0}
+    other = build_world(load_scenario(write_scenario(flat_doc)))
+    from testbed.episodes.runner import run_episodes
+
+    alone = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
+    pair = run_episodes([hidden_rock, other], _guided(Replanning()), "kinematic")
+    assert pair[1].link["replans"] >= 1 and alone.link["replans"] >= 1
+    np.testing.assert_array_equal(alone.robot_pos, pair[0].robot_pos)

@@ -98,6 +98,7 @@ class _Team:
     best: float = 0.0  # the farthest place reached since the stall window began [m]
     since: float = 0.0  # when that window began [s]
     log: list[tuple[float, str]] = field(default_factory=list)
+    paths: RobotPaths | None = None  # the plan's robot paths, with their clearance then
 
 
 class ReplanningGFS:
@@ -134,8 +135,13 @@ class ReplanningGFS:
         return _Team(world, knowledge, poses, centre_along(poses))
 
     def _paths(self, team: _Team) -> RobotPaths:
-        paths = RobotPaths.of(robot_paths(team.poses, team.world.layout.offsets), SPACING_M)
-        return paths.with_clearance(team.knowledge.shared_map())
+        """The team's robot paths, with their clearance on the shared map as it was when the
+        plan was made (computed once a plan, so that a team's steering never depends on when
+        another episode of the batch re-plans)."""
+        if team.paths is None:
+            paths = RobotPaths.of(robot_paths(team.poses, team.world.layout.offsets), SPACING_M)
+            team.paths = paths.with_clearance(team.knowledge.shared_map())
+        return team.paths
 
     def _steer(self) -> GuidedGFS:
         return GuidedGFS.steered(self.gfs, [self._paths(t) for t in self.teams], self.guidance)
@@ -258,7 +264,7 @@ class ReplanningGFS:
         if new is None:
             team.log.append((t, f"{why}: no plan, the old one kept"))
             return False
-        team.poses = splice(team.poses, goal_i, new)
+        team.poses, team.paths = splice(team.poses, goal_i, new), None
         team.along = centre_along(team.poses)
         team.place, team.best, team.since = 0, 0.0, t
         team.log.append((t, f"{why}: re-planned {len(new)} poses"))
