@@ -20,8 +20,29 @@ from testbed.scenario.spec import GeneratorSpec
 EXIT_USAGE = 2  # exit status for bad input, as argparse uses
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help that shows each option's default (where its text does not say it already), and
+    the example below the options as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (not action.option_strings or action.required or "default" in text
+                or default is None or default is False or default is argparse.SUPPRESS
+                or (isinstance(default, (list, tuple)) and not default)):
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+
 class ArgParser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line on stderr (exit status 2)."""
+    """An ArgumentParser for the commands: a one-line description, one example, every
+    option's default in its help, and usage errors as one line on stderr (exit status 2)."""
+
+    def __init__(self, prog: str, description: str, example: str | None = None,
+                 **kwargs) -> None:  # noqa: ANN003
+        super().__init__(prog=prog, description=description,
+                         epilog=None if example is None else f"example:\n  {example}",
+                         formatter_class=HelpFormatter, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         """Print one line naming the problem and exit with status 2."""
@@ -105,12 +126,22 @@ def run_cli(body: Callable[[], int]) -> int:
 def scenario_argument(item: str) -> Path:
     """A scenario given on a command line: a file path, or the name of a file in scenarios/
     (``train-1``)."""
-    p = Path(item)
+    p = path_arg(item)
     return _repo.scenarios_dir() / f"{item}.toml" if not p.suffix else p
 
 
-CONTROLLER_HELP = ("controller JSON file or 'apf' (default: the best controller shipped in "
-                   "models/)")
+CONTROLLER_HELP = ("a controller JSON file, a built-in (apf, gfs-reactive, gfs-guided), or a "
+                   "factory that returns one, module.path:NAME or file.py:NAME (default: the "
+                   "best controller shipped in models/)")
+SCENARIO_HELP = ("scenario TOML files or names in scenarios/ (several after one --scenario, "
+                 "and --scenario may repeat)")
+
+
+def add_scenario_option(p: argparse.ArgumentParser, what: str, **kwargs) -> None:  # noqa: ANN003
+    """``--scenario S [S ...]``, repeatable, as every command takes it (``what`` ends its
+    help: the default, or what the scenarios are for)."""
+    p.add_argument("--scenario", type=scenario_argument, nargs="+", action="extend",
+                   metavar="S", help=f"{SCENARIO_HELP}; {what}", **kwargs)
 FAULT_HELP = ("inject a fault: distance-noise=SIGMA_M, angle-noise=SIGMA_DEG, dead-robot, "
               "stuck-command or delay=STEPS (testbed.episodes.faults)")
 
@@ -152,13 +183,17 @@ _GENERATOR_HELP = {
 
 def add_generator_options(p: argparse.ArgumentParser) -> None:
     """Add an option for every `GeneratorSpec` field (``--size-m``, ..., ``--unblocked``)."""
-    g = p.add_argument_group("generated maps", "how scenarios are drawn (defaults: the "
-                             "statistics of the paper test map)")
+    g = p.add_argument_group("generated maps", "how scenarios are drawn (defaults: a 100 m "
+                             "map of moderate relief; the benchmark's and the training's maps "
+                             "vary these per map)")
     d = GeneratorSpec()
     for name, what in _GENERATOR_HELP.items():
         default = getattr(d, name)
         count = isinstance(default, int)
-        g.add_argument("--" + name.replace("_", "-"), dest=f"gen_{name}", default=default,
+        flags = ["--" + name.replace("_", "-")]
+        if name == "size_m":  # one name for a map's side in every command
+            flags.insert(0, "--map-size")
+        g.add_argument(*flags, dest=f"gen_{name}", default=default,
                        type=int_at_least(1) if count else finite_float,
                        metavar="N" if count else "X",
                        help=f"{what} (default {default:g})")

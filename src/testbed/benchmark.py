@@ -9,6 +9,7 @@ import sys
 from testbed._cli import (
     ArgParser,
     add_fault_options,
+    add_scenario_option,
     int_at_least,
     path_arg,
     positive_float,
@@ -22,10 +23,14 @@ _GUIDED_FILE = "controller_guided.json"  # a planner-guided GFS, when models/ sh
 
 
 def _controller(text: str) -> tuple[str, str]:
+    """An argparse type: ``NAME=SOURCE``, with a factory's ``file.py`` made absolute."""
+    from testbed.control.plugins import absolute
+
     name, sep, source = text.partition("=")
     if not sep or not name.strip() or not source.strip():
-        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=FILE (or NAME=apf)")
-    return name.strip(), source.strip()
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=SOURCE (e.g. NAME=apf, "
+                                         "NAME=FILE.json, NAME=module.path:factory)")
+    return name.strip(), absolute(source.strip())
 
 
 def _fraction(text: str) -> float:
@@ -41,7 +46,11 @@ def _fraction(text: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = ArgParser(prog="python -m testbed.benchmark", description=__doc__)
+    p = ArgParser(prog="python -m testbed.benchmark",
+                  description="Controllers and the plan tracker on many generated maps, in "
+                              "MuJoCo: success, path, energy, with confidence intervals.",
+                  example="python -m testbed.benchmark --maps 10 --world orbital --out "
+                          "runs/bench")
     p.add_argument("--maps", type=int_at_least(0), default=100,
                    help="generated maps (default 100; seeds from --seed on)")
     p.add_argument("--seed", type=int_at_least(0), default=5000, help="the first map's seed")
@@ -58,17 +67,22 @@ def main(argv: list[str] | None = None) -> int:
                         "(Golombek & Rapp's k, in [0, 1]; default 0.07)")
     p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",
                    help="the orbital world's sensing range of each robot (default 10)")
-    p.add_argument("--scenario", type=path_arg, nargs="+", action="extend", default=[],
-                   help="scenario files that count as maps too (repeatable)")
+    add_scenario_option(p, "they count as maps too")
     p.add_argument("--controller", type=_controller, action="append", default=[],
-                   metavar="NAME=FILE",
-                   help="a controller to run (repeatable; FILE may be 'apf', a controller "
-                        "file, or guided:FILE, that GFS steered along each map's plan; "
-                        "default: gfs-reactive (models/controller.json), gfs-guided (models/"
-                        "controller_guided.json, or the reactive one guided) and apf)")
-    p.add_argument("--physics", choices=BACKENDS, default="mujoco")
-    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
-    p.add_argument("--workers", type=int_at_least(1), default=None)
+                   metavar="NAME=SOURCE",
+                   help="a controller to run (repeatable; SOURCE as --controller elsewhere: a "
+                        "controller file, a built-in (apf, gfs-reactive, gfs-guided) or a "
+                        "factory module.path:NAME or file.py:NAME; or guided:FILE, that GFS "
+                        "steered along each map's plan; default: gfs-reactive (models/"
+                        "controller.json), gfs-guided (models/controller_guided.json, or the "
+                        "reactive one guided) and apf)")
+    p.add_argument("--physics", choices=BACKENDS, default="mujoco",
+                   help="the simulator: MuJoCo, or the kinematic stand-in (no terrain "
+                        "contact; fast, for tests)")
+    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial",
+                   help="where episodes run: this process, worker processes or Ray")
+    p.add_argument("--workers", type=int_at_least(1), default=None,
+                   help="worker processes (process, ray; default: one per CPU)")
     p.add_argument("--chunk", type=int_at_least(1), default=8, help="maps per lockstep batch")
     add_fault_options(p, seed=False)  # its draws come from --seed and each map's name
     p.add_argument("--team", type=path_arg, default=None, metavar="SCENARIO",
@@ -120,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
                                f"maps' collision threshold ({threshold:g} m)")
         for _, source in controllers:  # every file loads, before any episode
             as_guided(load_controller(source.removeprefix(GUIDED))[0], source.startswith(GUIDED))
-        scenarios = tuple(str(s.resolve()) for s in args.scenario)
+        scenarios = tuple(str(s.resolve()) for s in args.scenario or ())
         team = None if args.team is None else str(args.team.resolve())
         for s in (*scenarios, *([team] if team else [])):
             load_world(s)  # and every scenario builds

@@ -8,6 +8,7 @@ from testbed._cli import (
     CONTROLLER_HELP,
     ArgParser,
     add_fault_options,
+    add_scenario_option,
     path_arg,
     progress_bar,
     run_cli,
@@ -17,11 +18,16 @@ from testbed.sim.physics import BACKENDS
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    parser = ArgParser(prog="python -m testbed.evaluate", description=__doc__)
-    parser.add_argument("--scenario", type=path_arg, action="append",
-                        help="scenario TOML file (repeatable; default: the paper's five)")
+    parser = ArgParser(prog="python -m testbed.evaluate",
+                       description="Run a controller on scenarios; write each episode's "
+                                   "metrics, history and figures.",
+                       example="python -m testbed.evaluate --scenario test-1 test-2 "
+                               "--controller apf --out runs/eval")
+    add_scenario_option(parser, "default: the paper's five")
     parser.add_argument("--controller", default=None, help=CONTROLLER_HELP)
-    parser.add_argument("--physics", choices=BACKENDS, default="mujoco")
+    parser.add_argument("--physics", choices=BACKENDS, default="mujoco",
+                        help="the simulator: MuJoCo, or the kinematic stand-in (no terrain "
+                             "contact; fast, for tests)")
     parser.add_argument("--out", type=path_arg, required=True, help="output directory")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_fault_options(parser)

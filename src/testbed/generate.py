@@ -17,11 +17,13 @@ from testbed._cli import (
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = ArgParser(prog="python -m testbed.generate",
-                  description="Write generated scenarios (fBm maps with the paper test map's "
-                              "statistics, random solvable team poses) as scenario files, "
-                              "e.g. for `python -m testbed.train --scenarios DIR/*.toml`.")
+                  description="Write generated scenarios (fBm maps, random solvable team "
+                              "poses) as scenario files, e.g. for train or evaluate.",
+                  example="python -m testbed.generate --seed 2000 --maps 5 --map-size 60 "
+                          "--out runs/maps")
     p.add_argument("--seed", type=int_at_least(0), default=2000, help="seed of the first map")
-    p.add_argument("--count", type=int_at_least(1), default=1, help="number of scenarios")
+    p.add_argument("--maps", "--count", dest="count", type=int_at_least(1), default=1,
+                   help="number of scenarios (seeds from --seed on)")
     p.add_argument("--out", type=path_arg, required=True, help="output directory")
     add_generator_options(p)
     args = p.parse_args(argv)

@@ -4,18 +4,27 @@ from __future__ import annotations
 
 import sys
 
-from testbed._cli import CONTROLLER_HELP, ArgParser, path_arg, progress_bar, run_cli
+from testbed._cli import (
+    CONTROLLER_HELP,
+    ArgParser,
+    add_scenario_option,
+    path_arg,
+    progress_bar,
+    run_cli,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
-    p = ArgParser(prog="python -m testbed.report", description=__doc__)
+    p = ArgParser(prog="python -m testbed.report",
+                  description="The paper's five scenarios (or others) in MuJoCo: the paper's "
+                              "table beside this run's, figures, videos, summary.md.",
+                  example="python -m testbed.report --out runs/report")
     p.add_argument("--controller", default=None, help=CONTROLLER_HELP)
-    p.add_argument("--scenario", type=path_arg, action="append",
-                   help="scenario files (default: the paper's five)")
+    add_scenario_option(p, "default: the paper's five")
     p.add_argument("--videos", action="store_true",
                    help="also film the trained controller's episodes (chase camera, mp4)")
-    p.add_argument("--out", type=path_arg, required=True)
+    p.add_argument("--out", type=path_arg, required=True, help="output directory")
     args = p.parse_args(argv)
 
     def body() -> int:

@@ -6,7 +6,15 @@ import json
 import signal
 import sys
 
-from testbed._cli import ArgParser, int_at_least, path_arg, run_cli, scenario_argument
+from testbed._cli import (
+    SCENARIO_HELP,
+    ArgParser,
+    int_at_least,
+    path_arg,
+    positive_float,
+    run_cli,
+    scenario_argument,
+)
 from testbed._repo import DEFAULT_TRAINING
 from testbed.sim.physics import BACKENDS
 from testbed.training.executors import EXECUTOR_NAMES
@@ -21,21 +29,28 @@ def _interrupt(signum: int, frame: object) -> None:
 
 
 def _parser() -> ArgParser:
-    p = ArgParser(prog="python -m testbed.train", description=__doc__)
+    p = ArgParser(prog="python -m testbed.train",
+                  description="Tune the fuzzy controllers with a genetic algorithm, MuJoCo "
+                              "episodes in the loop; checkpoints and resumes.",
+                  example="python -m testbed.train --maps 4 --generations 2 --population 6 "
+                          "--out runs/quick")
     p.add_argument("--mode", choices=_MODES, default=None,
                    help="guided (default): a planner-guided GFS on generated maps, per-map "
                         "fitness, open-to-cluttered curriculum; reactive: the paper's GFS on "
                         "the paper's scenarios")
     p.add_argument("--maps", type=int_at_least(0), default=None,
                    help="generated training maps of a guided run (default 20 without "
-                        "--scenarios; seeds 20000 on, apart from the benchmark's)")
-    p.add_argument("--map-size", type=float, default=100.0, metavar="METRES",
-                   help="side of the generated training maps (default 100)")
-    p.add_argument("--scenarios", nargs="+", type=scenario_argument,
-                   help=f"scenario files or names in scenarios/ (reactive default: "
-                        f"{' '.join(DEFAULT_TRAINING)}; guided: they count with --maps)")
-    p.add_argument("--physics", choices=BACKENDS, default=None, help="default mujoco")
-    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial")
+                        "--scenario; seeds 20000 on, apart from the benchmark's)")
+    p.add_argument("--map-size", type=positive_float, default=100.0, metavar="METRES",
+                   help="side of the generated training maps")
+    p.add_argument("--scenario", "--scenarios", dest="scenario", nargs="+", action="extend",
+                   type=scenario_argument, metavar="S",
+                   help=f"{SCENARIO_HELP} (reactive default: {' '.join(DEFAULT_TRAINING)}; "
+                        "guided: they count with --maps)")
+    p.add_argument("--physics", choices=BACKENDS, default=None,
+                   help="the simulator (default mujoco)")
+    p.add_argument("--executor", choices=EXECUTOR_NAMES, default="serial",
+                   help="where episodes run: this process, worker processes or Ray")
     p.add_argument("--workers", type=int_at_least(1), default=None,
                    help="worker processes (process, ray)")
     p.add_argument("--population", type=int_at_least(2), default=None,
@@ -45,8 +60,9 @@ def _parser() -> ArgParser:
     p.add_argument("--stall", type=int_at_least(1), default=None,
                    help="stop a stage after this many generations without improvement "
                         "(default 8 guided, 20 reactive)")
-    p.add_argument("--seed", type=int_at_least(0), default=None, help="default 0")
-    p.add_argument("--chunk-size", type=int_at_least(1), default=None,
+    p.add_argument("--seed", type=int_at_least(0), default=None,
+                   help="the GA's seed (default 0)")
+    p.add_argument("--chunk", "--chunk-size", dest="chunk_size", type=int_at_least(1), default=None,
                    help="most genomes per lockstep batch (memory bound; a generation is split "
                         "into at least one batch per worker; results do not depend on it; "
                         f"default {_CHUNK_SIZE})")
@@ -68,7 +84,7 @@ def _parser() -> ArgParser:
                         "where the training left them off (testbed.training.steering)")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
-                        "--stall and --chunk-size may change)")
+                        "--stall and --chunk may change)")
     p.add_argument("--out", type=path_arg, default=None, metavar="RUN_DIR",
                    help="a new run's directory (default runs/default; it must not hold a "
                         "run already)")
@@ -84,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
 
         settings = TrainSettings(
             mode=args.mode, maps=args.maps, map_size_m=args.map_size,
-            scenarios=tuple(args.scenarios) if args.scenarios else None,
+            scenarios=tuple(args.scenario) if args.scenario else None,
             physics=args.physics, executor=args.executor, workers=args.workers,
             population=args.population, generations=args.generations, stall=args.stall,
             seed=args.seed, chunk_size=args.chunk_size, init=args.init,

@@ -160,3 +160,17 @@ def test_a_gap_the_team_clears_by_a_centimetre_and_a_half_is_found() -> None:
     team *= (half + 0.016) / half
     assert LatticePlanner(_tmap(trav), team, 1.0, spacing_m=1.0, headings=16).plan(
         Pose2D(5.0, 15.0, 0.0), Pose2D(25.0, 15.0, 0.0)) is None
+
+
+def test_a_map_too_large_to_plan_on_is_refused_in_one_line() -> None:
+    """A km-scale DEM (a MOLA window of 141 m x 463 m cells) would need a raster of 10^10
+    points: the planner says so instead of running out of memory."""
+    from testbed.errors import RunError
+    from testbed.planning.raster import MAX_POINTS
+
+    big = TraversabilityMap(np.zeros((120, 120)), np.ones((120, 120), bool), 140.5, 463.0,
+                            3.0, 2)
+    with pytest.raises(RunError, match="plan on a smaller map or window"):
+        LatticePlanner(big, SQUARE, 1.0)
+    small = LatticePlanner(_tmap(np.ones((40, 40), bool)), SQUARE, 1.0)  # 20 m, 0.125 m apart
+    assert small.field.safe.size == (161 + 2) ** 2 < MAX_POINTS  # 161 points, 2 of border

@@ -9,16 +9,17 @@ from typing import Any
 import numpy as np
 
 from testbed._repo import models_dir
+from testbed.control import plugins
 from testbed.control.apf import APF_PARAMETERS, APFController
 from testbed.control.base import Controller
 from testbed.control.genome import N_GENES, Universes, fis_pair
 from testbed.control.gfs import GFSController
 from testbed.control.guided import GuidedController
+from testbed.control.plugins import BUILTIN, from_factory, is_factory
 from testbed.control.replanning import replanning_of
 from testbed.errors import ControllerFileError, finite_number, read_text_file
 from testbed.planning.guide import Guidance
 
-BUILTIN = ("apf",)
 REACTIVE_FILE = "controller.json"  # the reactive GFS shipped in models/ (the paper's method)
 GUIDED_FILE = "controller_guided.json"  # the planner-guided GFS shipped in models/
 
@@ -34,6 +35,30 @@ def default_controller_path() -> Path | None:
     one (None if neither is shipped)."""
     path = models_dir() / GUIDED_FILE
     return path if path.exists() else reactive_controller_path()
+
+
+def shipped_reactive() -> Controller:
+    """The reactive GFS shipped in models/ (the built-in ``gfs-reactive``).
+
+    Raises:
+        ControllerFileError: If models/ ships none.
+    """
+    path = reactive_controller_path()
+    if path is None:
+        raise ControllerFileError(f"gfs-reactive: models/{REACTIVE_FILE} is not shipped")
+    return load_controller(path)[0]
+
+
+def shipped_guided() -> Controller:
+    """The planner-guided GFS shipped in models/ (the built-in ``gfs-guided``).
+
+    Raises:
+        ControllerFileError: If models/ ships none.
+    """
+    path = models_dir() / GUIDED_FILE
+    if not path.exists():
+        raise ControllerFileError(f"gfs-guided: models/{GUIDED_FILE} is not shipped")
+    return load_controller(path)[0]
 
 
 def controller_from_dict(data: Any, where: str) -> Controller:
@@ -66,7 +91,9 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
     """Resolve a ``--controller`` argument.
 
     Args:
-        arg: "apf", a path to a controller JSON file, or None for the best trained
+        arg: A built-in name (`testbed.control.plugins.BUILTIN`: apf, gfs-reactive,
+            gfs-guided), a factory (``module.path:NAME`` or ``file.py:NAME``, called with no
+            argument), a path to a controller JSON file, or None for the best trained
             controller shipped in models/ (`default_controller_path`; the APF baseline if
             none is shipped).
 
@@ -82,10 +109,13 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
             return APFController(), "apf (built-in; no trained controller in models/)"
         arg = path
     if str(arg) in BUILTIN:
-        return APFController(), "apf (built-in)"
+        return from_factory(BUILTIN[str(arg)]), f"{arg} (built-in)"
+    if isinstance(arg, str) and is_factory(arg):
+        return from_factory(arg), arg
     path = Path(arg)
     text = read_text_file(path, ControllerFileError, "controller file",
-                          f" (or use one of: {', '.join(BUILTIN)})")
+                          f" (or a built-in: {', '.join(BUILTIN)}; or a factory, "
+                          "module.path:NAME or file.py:NAME)")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -94,6 +124,21 @@ def load_controller(arg: str | Path | None) -> tuple[Controller, str]:
         raise ControllerFileError(f"{path}: not a controller file (JSON nested too deeply)"
                                   ) from None
     return controller_from_dict(data, str(path)), str(path)
+
+
+def source_file(arg: str) -> Path | None:
+    """The file a ``--controller`` argument's controller comes from, for a run's provenance:
+    the controller file (a shipped GFS's for its built-in name), or the Python file that
+    defines a factory; None for one without a file of its own (the APF)."""
+    shipped = {"gfs-reactive": reactive_controller_path(),
+               "gfs-guided": models_dir() / GUIDED_FILE}
+    if arg in shipped:
+        path = shipped[arg]
+    elif arg in BUILTIN:
+        return None
+    else:
+        path = plugins.source_file(arg) if is_factory(arg) else Path(arg)
+    return path if path is not None and path.is_file() else None
 
 
 def with_baseline(controller: Controller) -> list[tuple[str, Controller]]:

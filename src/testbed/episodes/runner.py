@@ -158,16 +158,11 @@ def _record(h: _Histories, k: int, state: TeamState, dist: np.ndarray, broken: n
     return err
 
 
-def run_episodes(worlds: Sequence[World], controller: Controller, physics: str = "mujoco",
-                 *, targets: TargetSource | None = None, stall: StallRule | None = None,
-                 exact_energy: bool = False, energy: bool = True,
-                 on_step: Callable[[int, int], None] | None = None,
-                 fault: Fault | None = None, fault_seed: int = 0) -> list[EpisodeResult]:
-    """Run one episode per world in lockstep with one controller call per control step.
-
-    The controller sees the robots of all running episodes at once (``obs.episode`` says
-    which), but computes each robot's command from its own observation row, so the teams
-    stay decentralized.
+class Lockstep:
+    """B episodes in lockstep, one control step at a time: `observe` senses and judges the
+    step, `act` applies the commands of the episodes still running. `run_episodes` drives it
+    with a controller; an environment (`testbed.envs`) drives it with a learner's actions,
+    through the very same steps.
 
     Termination, checked at every control step in this order: physics failure (a MuJoCo
     warning, a non-finite state, or a robot faster than RUNAWAY_SPEED_FACTOR times its speed
@@ -177,6 +172,100 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     anywhere on its straight move since the last one: `swept_distance`), every robot within
     tolerance of its target (success), the stall rule, the time limit. The loop has a step
     cap of ``ceil(max_time_s / control_dt_s)``.
+
+    Args: as `run_episodes`'s (without the controller).
+    """
+
+    def __init__(self, worlds: Sequence[World], physics: str = "mujoco", *,
+                 targets: TargetSource | None = None, stall: StallRule | None = None,
+                 exact_energy: bool = False, energy: bool = True, fault: Fault | None = None,
+                 fault_seed: int = 0) -> None:
+        self.worlds = list(worlds)
+        self.backend = make_backend(physics, self.worlds, exact_energy=exact_energy,
+                                    energy=energy)
+        b_n, n_r, dt = self.backend.n_episodes, self.backend.n_robots, self.backend.control_dt
+        self.dt = dt
+        self.lim = _Limits(self.worlds, dt)
+        self.h = _Histories(self.lim.max_steps + 1, b_n, n_r)
+        self.targets, self.stall = targets, stall
+        self.stall_steps = int(round(stall.window_s / dt)) if stall else 0
+        self.sensor = Sensor(self.worlds)
+        self.inject = None if fault is None else FaultInjector(
+            fault, fault_seed, [w.scenario.name for w in self.worlds], n_r, self.lim.max_time,
+            dt)
+        self.state = self.backend.reset()
+        self.live = np.arange(b_n)  # the episodes running at the start of this step
+        self.last_d = np.zeros((b_n, n_r))  # each robot's distance to the region last step
+        self.k = 0  # the control step to observe next
+        self.rows = np.arange(0)  # the episodes the last observation asked commands of
+
+    def observe(self) -> Observation | None:
+        """Sense control step k, end the episodes that end there, and return the observation
+        of those still running (``rows``, in order; what the controller sees, after any
+        injected sensing fault), or None once every episode has ended."""
+        h, lim, state, k = self.h, self.lim, self.state, self.k
+        if k > lim.max_steps:
+            return None
+        b_n, live = self.backend.n_episodes, self.live
+        t = k * self.dt
+        tgt = lim.goals if self.targets is None else self.targets(t, state)
+        # only the running episodes are observed (the rows of the others are never read)
+        obs: Observation = self.sensor.observe(state, tgt, None if live.size == b_n else live, t)
+        broken = _broken(state, h, lim, k, self.dt)
+        dist = obs.true_distance  # the collision rule's (whatever the sensing range sees)
+        if k > 0:
+            dist = swept_distance(self.sensor.clearance, h.pos[k - 1, live, :, :2],
+                                  state.robot_pos[live, :, :2], self.last_d[live], dist, live,
+                                  lim.thr[live])
+        self.last_d[live] = obs.true_distance
+        err = _record(h, k, state, dist, broken, live, lim.goals)
+        xy = state.robot_pos[..., :2]
+        on_map = ((xy >= 0.0) & (xy <= lim.extent[:, None, :])).all(axis=(1, 2))
+        h.end(broken, "physics", k)
+        h.end(~on_map, "out_of_map", k)
+        h.end(_collided(dist, lim, live, b_n), "collision", k)
+        h.end((err <= lim.tol[:, None]).all(axis=1), "success", k)
+        if self.stall_steps and k >= self.stall_steps:
+            h.end(_stalled(h, self.stall, self.stall_steps, k, lim.goal_centre), "stalled", k)  # type: ignore[arg-type]
+        h.end(t >= lim.max_time - 1e-9, "timeout", k)
+        if not h.active.any():
+            return None
+        self.rows = rows = np.flatnonzero(h.active)
+        # only the episodes still running are controlled (and pay for it)
+        seen = obs if rows.size == live.size else obs.subset(np.searchsorted(live, rows))
+        return seen if self.inject is None else self.inject.sense(seen)
+
+    def act(self, raw: np.ndarray) -> None:
+        """Apply (len(rows), N, 2) commands [m/s] to the running episodes (NaN or infinite
+        components count as 0; each robot's is capped at its maximum speed) and step the
+        physics one control period."""
+        h, k, rows = self.h, self.k, self.rows
+        cmd = np.zeros((self.backend.n_episodes, self.backend.n_robots, 2))
+        raw = np.where(np.isfinite(raw), raw, 0.0)  # a NaN or infinite command is no command
+        cmd[rows] = cap_speed(raw, self.lim.vmax[rows, None])
+        if self.inject is not None:
+            cmd[rows] = self.inject.act(cmd[rows], rows, k)
+        h.cmd[k] = cmd
+        self.state = self.backend.step(cmd, h.active)
+        self.live = rows
+        self.k = k + 1
+
+    def results(self) -> list[EpisodeResult]:
+        """Release the simulation and return one result per world, in order."""
+        self.backend.release()
+        return self.h.results(self.worlds, self.backend.name, self.dt)
+
+
+def run_episodes(worlds: Sequence[World], controller: Controller, physics: str = "mujoco",
+                 *, targets: TargetSource | None = None, stall: StallRule | None = None,
+                 exact_energy: bool = False, energy: bool = True,
+                 on_step: Callable[[int, int], None] | None = None,
+                 fault: Fault | None = None, fault_seed: int = 0) -> list[EpisodeResult]:
+    """Run one episode per world in lockstep with one controller call per control step.
+
+    The controller sees the robots of all running episodes at once (``obs.episode`` says
+    which), but computes each robot's command from its own observation row, so the teams
+    stay decentralized. The episodes end as `Lockstep` says.
 
     Args:
         worlds: One world per episode (the same World may appear several times).
@@ -198,57 +287,13 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
     bind = getattr(controller, "bind", None)
     if bind is not None:  # a controller that needs its maps first (a guided GFS plans them)
         controller = bind(worlds)
-    backend = make_backend(physics, worlds, exact_energy=exact_energy, energy=energy)
-    b_n, n_r, dt = backend.n_episodes, backend.n_robots, backend.control_dt
-    lim = _Limits(worlds, dt)
-    h = _Histories(lim.max_steps + 1, b_n, n_r)
-    stall_steps = int(round(stall.window_s / dt)) if stall else 0
-    sensor = Sensor(worlds)
-    inject = None if fault is None else FaultInjector(
-        fault, fault_seed, [w.scenario.name for w in worlds], n_r, lim.max_time, dt)
-    state = backend.reset()
-    live = np.arange(b_n)  # the episodes running at the start of this step
-    last_d = np.zeros((b_n, n_r))  # each robot's distance to the region at the last step
-    for k in range(lim.max_steps + 1):
-        t = k * dt
-        tgt = lim.goals if targets is None else targets(t, state)
-        # only the running episodes are observed (the rows of the others are never read)
-        obs: Observation = sensor.observe(state, tgt, None if live.size == b_n else live, t)
-        broken = _broken(state, h, lim, k, dt)
-        dist = obs.true_distance  # the collision rule's (whatever the sensing range sees)
-        if k > 0:
-            dist = swept_distance(sensor.clearance, h.pos[k - 1, live, :, :2],
-                                  state.robot_pos[live, :, :2], last_d[live], dist, live,
-                                  lim.thr[live])
-        last_d[live] = obs.true_distance
-        err = _record(h, k, state, dist, broken, live, lim.goals)
-        xy = state.robot_pos[..., :2]
-        on_map = ((xy >= 0.0) & (xy <= lim.extent[:, None, :])).all(axis=(1, 2))
-        h.end(broken, "physics", k)
-        h.end(~on_map, "out_of_map", k)
-        h.end(_collided(dist, lim, live, b_n), "collision", k)
-        h.end((err <= lim.tol[:, None]).all(axis=1), "success", k)
-        if stall_steps and k >= stall_steps:
-            h.end(_stalled(h, stall, stall_steps, k, lim.goal_centre), "stalled", k)  # type: ignore[arg-type]
-        h.end(t >= lim.max_time - 1e-9, "timeout", k)
-        if not h.active.any():
-            break
-        rows = np.flatnonzero(h.active)
-        cmd = np.zeros((b_n, n_r, 2))
-        # only the episodes still running are controlled (and pay for it)
-        seen = obs if rows.size == live.size else obs.subset(np.searchsorted(live, rows))
-        raw = controller(seen if inject is None else inject.sense(seen))
-        raw = np.where(np.isfinite(raw), raw, 0.0)  # a NaN or infinite command is no command
-        cmd[rows] = cap_speed(raw, lim.vmax[rows, None])
-        if inject is not None:
-            cmd[rows] = inject.act(cmd[rows], rows, k)
-        h.cmd[k] = cmd
-        state = backend.step(cmd, h.active)
-        live = rows
+    run = Lockstep(worlds, physics, targets=targets, stall=stall, exact_energy=exact_energy,
+                   energy=energy, fault=fault, fault_seed=fault_seed)
+    while (obs := run.observe()) is not None:
+        run.act(controller(obs))
         if on_step is not None:
-            on_step(k + 1, lim.max_steps)
-    backend.release()
-    results = h.results(worlds, backend.name, dt)
+            on_step(run.k, run.lim.max_steps)
+    results = run.results()
     record = getattr(controller, "link_record", None)  # a team that shares what it senses
     if record is not None:
         results = [dataclasses.replace(r, link=record(b)) for b, r in enumerate(results)]
@@ -261,5 +306,5 @@ def run_episode(world: World, controller: Controller, physics: str = "mujoco",
     return run_episodes([world], controller, physics, **kwargs)[0]
 
 
-__all__ = ["REASONS", "EpisodeResult", "StallRule", "TargetSource", "run_episode",
+__all__ = ["REASONS", "EpisodeResult", "Lockstep", "StallRule", "TargetSource", "run_episode",
            "run_episodes"]

@@ -6,8 +6,11 @@ import math
 
 import numpy as np
 
+from testbed.errors import RunError
 from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.traversability import TraversabilityMap
+
+MAX_POINTS = 1e8  # the largest raster planned on (a 1.25 km square at 0.125 m)
 
 
 class ClearanceRaster:
@@ -18,6 +21,13 @@ class ClearanceRaster:
 
     def __init__(self, tmap: TraversabilityMap, spacing_m: float) -> None:
         ny, nx = tmap.traversable.shape
+        points = (nx * tmap.dx / spacing_m + 2) * (ny * tmap.dy / spacing_m + 2)
+        if points > MAX_POINTS:
+            raise RunError(
+                f"the planner's clearance raster over this {nx * tmap.dx / 1e3:.3g} km x "
+                f"{ny * tmap.dy / 1e3:.3g} km map would hold {points:.2g} points (at most "
+                f"{MAX_POINTS:.0e}, {spacing_m:g} m apart): plan on a smaller map or window, "
+                "or use a controller that does not plan (gfs-reactive, apf)")
         self.h = spacing_m
         self.slack = 2.0 * spacing_m * math.sqrt(0.5)  # the width of the undecided band [m]
         self.x0, self.y0 = -tmap.dx / 2, -tmap.dy / 2

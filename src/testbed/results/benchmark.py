@@ -293,15 +293,14 @@ def _append(out: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def controller_hashes(settings: BenchmarkSettings) -> dict[str, str]:
-    """SHA-256 of each controller file of a run, by controller name (none for ``apf``)."""
+    """SHA-256 of each controller file of a run, by controller name: the JSON file, or the
+    Python file that defines a factory (a built-in's too)."""
     from testbed._repo import file_sha256
+    from testbed.control.files import source_file
 
-    out = {}
-    for name, source in settings.controllers:
-        path = Path(source.removeprefix(GUIDED))
-        if path.is_file():
-            out[name] = file_sha256(path)
-    return out
+    paths = {name: source_file(source.removeprefix(GUIDED))
+             for name, source in settings.controllers}
+    return {name: file_sha256(path) for name, path in paths.items() if path is not None}
 
 
 def provenance(settings: BenchmarkSettings) -> dict[str, Any]:

@@ -207,12 +207,12 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
         GUIDED_MAPS if guided and not settings.scenarios else 0)
     if n_maps and not guided:
         raise SettingError("--maps trains a guided GFS (--mode guided); a reactive run trains "
-                           "on --scenarios")
+                           "on --scenario")
     given = list(settings.scenarios or ([] if guided else _repo.default_training()))
     for p in given:
         load_scenario(p)  # validate early, with a clear message
     if not given and not n_maps:
-        raise SettingError("nothing to train on: --maps 0 and no --scenarios")
+        raise SettingError("nothing to train on: --maps 0 and no --scenario")
     penalties = parse_penalties(settings.penalties)
     if penalties.energy_per_kj > 0 and physics == "kinematic":
         raise SettingError("--penalty energy_per_kj needs --physics mujoco (the kinematic "
