@@ -34,7 +34,7 @@ from testbed._repo import RESULT_PACKAGES
 
 REPO = Path(__file__).resolve().parents[1]
 LOCK = REPO / "requirements.lock"
-EXTRAS = ("test", "ray", "render", "mutation")
+EXTRAS = ("test", "ray", "render", "mutation", "envs")
 # the platform the lock is made for (CI and the development machines)
 TARGET = ("--python-version", "3.11", "--python-platform", "x86_64-manylinux_2_28")
 COMPILE_COMMAND = "python scripts/upgrade.py --lock-only"

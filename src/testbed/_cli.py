@@ -126,8 +126,7 @@ def run_cli(body: Callable[[], int]) -> int:
 def scenario_argument(item: str) -> Path:
     """A scenario given on a command line: a file path, or the name of a file in scenarios/
     (``train-1``)."""
-    p = path_arg(item)
-    return _repo.scenarios_dir() / f"{item}.toml" if not p.suffix else p
+    return _repo.scenario_path(str(path_arg(item)))
 
 
 CONTROLLER_HELP = ("a controller JSON file, a built-in (apf, gfs-reactive, gfs-guided), or a "

@@ -30,6 +30,12 @@ def scenarios_dir() -> Path:
     return ROOT / "scenarios"
 
 
+def scenario_path(item: str) -> Path:
+    """A scenario named by a file path, or by the name of a file in scenarios/ (``train-1``)."""
+    p = Path(item)
+    return scenarios_dir() / f"{item}.toml" if not p.suffix else p
+
+
 def paper_scenarios() -> list[Path]:
     """The paper's five scenario files."""
     return [scenarios_dir() / f"{name}.toml" for name in PAPER_SCENARIOS]

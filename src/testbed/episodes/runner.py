@@ -198,6 +198,7 @@ class Lockstep:
         self.last_d = np.zeros((b_n, n_r))  # each robot's distance to the region last step
         self.k = 0  # the control step to observe next
         self.rows = np.arange(0)  # the episodes the last observation asked commands of
+        self.sensed: Observation | None = None
 
     def observe(self) -> Observation | None:
         """Sense control step k, end the episodes that end there, and return the observation
@@ -211,6 +212,7 @@ class Lockstep:
         tgt = lim.goals if self.targets is None else self.targets(t, state)
         # only the running episodes are observed (the rows of the others are never read)
         obs: Observation = self.sensor.observe(state, tgt, None if live.size == b_n else live, t)
+        self.sensed = obs  # this step's sensing of the episodes running into it
         broken = _broken(state, h, lim, k, self.dt)
         dist = obs.true_distance  # the collision rule's (whatever the sensing range sees)
         if k > 0:
