@@ -179,3 +179,18 @@ def test_the_example_loop_runs() -> None:
     lines = proc.stdout.splitlines()
     assert [ln.split(":")[0].strip() for ln in lines] == ["random", "gfs-guided"]
     assert all(ln.endswith("running") for ln in lines)  # 30 steps: neither has ended
+
+
+def test_a_fault_and_a_team_file_are_options(flat_file) -> None:
+    """A sensing fault (the runner's own injector) reaches the agents' observations, not the
+    ground truth; a team file gives generated maps its team (eight robots)."""
+    plain, noisy = (envs.parallel_env(scenario=flat_file, fault=f)
+                    for f in (None, "distance-noise=0.5"))
+    (o1, _), (o2, _) = plain.reset(seed=0), noisy.reset(seed=0)
+    assert np.array_equal(plain._run.h.pos[0], noisy._run.h.pos[0])  # the same start
+    gaps = [abs(float(o1[a][0] - o2[a][0])) for a in plain.agents]  # d_t, as sensed
+    assert max(gaps) > 0.01
+    eight = envs.parallel_env(team=str(SCENARIO_DIR / "eight-robots.toml"), map_size_m=40.0)
+    assert len(eight.possible_agents) == 8
+    obs, _ = eight.reset(seed=1)
+    assert len(obs) == 8 and eight.world.n_robots == 8
