@@ -99,7 +99,10 @@ def test_meets_paper_checks_every_condition(name: str) -> None:
 
 
 def test_reference_row_has_every_column() -> None:
-    from testbed.results.report import _reference_row
+    from testbed.results.report import _HEADER, _paper_row, _reference_row
 
+    columns = _HEADER.count("|")  # 15 columns
+    assert columns == 16
     for ratio in (1.05, float("nan"), float("inf")):
-        assert _reference_row("x", "shortest", ratio, 100.0, ">= 1").count("|") == 14  # 13
+        assert _reference_row("x", "shortest", ratio, 100.0, ">= 1").count("|") == columns
+    assert _paper_row("test-1").count("|") == columns

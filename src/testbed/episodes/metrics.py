@@ -20,6 +20,8 @@ TRAPPED_PROGRESS_M = 1.0
 TIMEOUT_KINDS = (f"a timeout is 'trapped' when the team came less than {TRAPPED_PROGRESS_M:g} m "
                  f"closer to its targets in the last {END_WINDOW_S:g} s, else 'slow'")
 
+MIN_TRAVEL_M = 0.01  # a box that travelled less has no energy per metre [m]
+
 
 def path_lengths(robot_pos: np.ndarray) -> np.ndarray:
     """(N,) planar path length of each robot in [m] from (T, N, >=2) positions."""
@@ -118,6 +120,14 @@ class EpisodeMetrics:
         link: The modelled link between the robots (its delay, loss and range, the messages
             it carried) and the team's re-plans, where the robots share what they sense;
             None where nothing passes between them.
+        internal_force_mean_n: The mean over the control steps of the internal force of the
+            robots' drive forces, the part that squeezes or stretches the box instead of
+            moving it, in [N] (`testbed.sim.internal`; None where not modelled).
+        internal_force_p95_n: Its 95th percentile over the control steps in [N].
+        internal_force_max_n: Its largest value in [N].
+        object_travel_m: The box centre's planar path length in [m].
+        energy_per_m_j: ``energy_j`` per metre of ``object_travel_m`` in [J/m] (None where
+            energy is not modelled or the box moved less than ``MIN_TRAVEL_M``).
     """
 
     scenario: str
@@ -142,6 +152,11 @@ class EpisodeMetrics:
     end_motion: EndMotion
     timeout_kind: str | None
     link: dict | None = None
+    internal_force_mean_n: float | None = None
+    internal_force_p95_n: float | None = None
+    internal_force_max_n: float | None = None
+    object_travel_m: float = 0.0
+    energy_per_m_j: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics as JSON-ready Python values (the keys of ``metrics.json``)."""
@@ -178,6 +193,8 @@ def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
     else:
         final_speed = 0.0
     total = float(lengths.sum())
+    step = np.diff(result.box_pos[:, :2], axis=0)
+    travel = float(np.hypot(step[:, 0], step[:, 1]).sum())
     motion = end_motion(result, team.target)
     roll, pitch = float(np.max(np.abs(rpy[:, 0]))), float(np.max(np.abs(rpy[:, 1])))
     limit = world.scenario.limits.max_tilt_deg
@@ -205,4 +222,20 @@ def episode_metrics(result: EpisodeResult, world: World) -> EpisodeMetrics:
         end_motion=motion,
         timeout_kind=timeout_kind(result.reason, motion),
         link=getattr(result, "link", None),
+        **_internal(result), object_travel_m=travel,
+        energy_per_m_j=energy / travel if np.isfinite(energy) and travel >= MIN_TRAVEL_M
+        else None,
     )
+
+
+def _internal(result: EpisodeResult) -> dict[str, float | None]:
+    """The internal force's mean, 95th percentile and maximum over the control steps (None
+    where it is not modelled)."""
+    f = getattr(result, "internal_force_n", None)
+    f = np.empty(0) if f is None else f[np.isfinite(f)]
+    if f.size == 0:
+        return {"internal_force_mean_n": None, "internal_force_p95_n": None,
+                "internal_force_max_n": None}
+    return {"internal_force_mean_n": float(f.mean()),
+            "internal_force_p95_n": float(np.percentile(f, 95)),
+            "internal_force_max_n": float(f.max())}

@@ -46,6 +46,8 @@ class EpisodeResult:
             collision rule reads (`testbed.episodes.runner.swept_distance`).
         target_distance: (T, N) each robot's distance to its target in [m].
         energy_j: (T,) cumulative positive actuator work in [J] (NaN if not modelled).
+        internal_force_n: (T,) the internal force of the robots' forces on the box at each
+            sample in [N] (`testbed.sim.internal`; NaN where not modelled), or None.
         link: What the team's modelled link carried and how the team re-planned (a
             controller whose robots share what they sense, `testbed.control.replanning`), or
             None where nothing passes between the robots.
@@ -64,6 +66,7 @@ class EpisodeResult:
     target_distance: np.ndarray = field(repr=False)
     energy_j: np.ndarray = field(repr=False)
     link: dict | None = field(default=None, repr=False)
+    internal_force_n: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -88,6 +91,8 @@ class EpisodeResult:
             "box_pos": self.box_pos, "box_quat": self.box_quat, "box_rpy": self.rpy,
             "obstacle_distance": self.obstacle_distance,
             "target_distance": self.target_distance, "energy_j": self.energy_j,
+            **({} if self.internal_force_n is None else
+               {"internal_force_n": self.internal_force_n}),
             "reason": np.array(self.reason), "scenario": np.array(self.scenario),
             "physics": np.array(self.physics),
         }

@@ -35,6 +35,7 @@ class _Histories:
         self.dobs = np.zeros((cap_t, b_n, n_r))
         self.dtgt = np.zeros((cap_t, b_n, n_r))
         self.energy = np.zeros((cap_t, b_n))
+        self.internal = np.full((cap_t, b_n), np.nan)
         self.end_step = np.full(b_n, -1)
         self.reasons = [""] * b_n
         self.active = np.ones(b_n, dtype=bool)
@@ -57,6 +58,7 @@ class _Histories:
                 commands=self.cmd[:e, b].copy(), box_pos=self.box[:e, b].copy(),
                 box_quat=self.quat[:e, b].copy(), obstacle_distance=self.dobs[:e, b].copy(),
                 target_distance=self.dtgt[:e, b].copy(), energy_j=self.energy[:e, b].copy(),
+                internal_force_n=self.internal[:e, b].copy(),
             ))
         return out
 
@@ -151,6 +153,8 @@ def _record(h: _Histories, k: int, state: TeamState, dist: np.ndarray, broken: n
         for arr in (h.pos, h.box, h.quat):
             arr[k, bad] = arr[k - 1, bad]
     h.dobs[k, live], h.energy[k] = dist, state.energy_j
+    if state.internal_n is not None:
+        h.internal[k] = state.internal_n
     # success is judged against each robot's own final target, whatever it steers to
     gap = h.pos[k, ..., :2] - goals
     err = np.hypot(gap[..., 0], gap[..., 1])

@@ -149,8 +149,9 @@ def _row(name: str, world: World, metrics: Any, plan: Plan | None, wall_s: float
             "max_tilt_deg": max(metrics.max_abs_roll_deg, metrics.max_abs_pitch_deg),
             "path_length_m": metrics.path_length_total_m,
             "ratio_to_planner": ratio if metrics.success else math.nan,
-            "energy_j": metrics.energy_j, "time_s": metrics.time_s, "wall_s": wall_s,
-            "replans": None if metrics.link is None else metrics.link["replans"]}
+            "energy_j": metrics.energy_j, "energy_per_m_j": metrics.energy_per_m_j,
+            "internal_force_p95_n": metrics.internal_force_p95_n, "time_s": metrics.time_s,
+            "wall_s": wall_s, "replans": None if metrics.link is None else metrics.link["replans"]}
 
 
 @dataclass(frozen=True)

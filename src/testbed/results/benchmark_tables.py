@@ -48,6 +48,8 @@ def stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "ratio_to_planner_median": float(np.median(ratios)) if ratios.size else math.nan,
         "ratio_to_planner_p90": float(np.percentile(ratios, 90)) if ratios.size else math.nan,
         "energy_j_median": _median([r["energy_j"] for r in won]),
+        "energy_per_m_j_median": _median([r.get("energy_per_m_j") for r in won]),
+        "internal_force_p95_n_median": _median([r.get("internal_force_p95_n") for r in won]),
         "wall_s": float(sum(r["wall_s"] for r in rows)),
         "ends": dict(sorted(_count(r["reason"] + (f", {r['timeout_kind']}" if r["timeout_kind"]
                                                    else "") for r in rows).items())),
@@ -104,27 +106,34 @@ def summary(doc: dict[str, Any]) -> str:
              f"plans found on {doc['plans_found']}", "",
              "| controller | success [95% CI] | reached | collision | timeout | "
              "tilt over limit | path / planner's (median, p90) | path / planner's, common maps "
-             "(median) | energy [kJ] (median) | ends |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "(median) | energy [kJ] (median) | energy per m [J/m] (median) | internal force "
+             "p95 [N] (median) | ends |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     common = doc["common"]
     for name, s in doc["controllers"].items():
         low, high = s["success_ci95"]
         energy = s["energy_j_median"] / 1000
+        per_m = s.get("energy_per_m_j_median", math.nan)
+        squeeze = s.get("internal_force_p95_n_median", math.nan)
         ends = ", ".join(f"{k} {v}" for k, v in s["ends"].items())
         lines.append(f"| {name} | {s['successes']}/{s['n']}, {s['success_rate']:.2f} "
                      f"[{low:.2f}, {high:.2f}] | {s['reached']} | {s['collision_rate']:.2f} | "
                      f"{s['timeout_rate']:.2f} | {s['tilt_violation_rate']:.2f} | "
                      f"{s['ratio_to_planner_median']:.3f}, {s['ratio_to_planner_p90']:.3f} | "
-                     f"{common[name]:.3f} | {energy:.1f} | {ends} |")
+                     f"{common[name]:.3f} | {energy:.1f} | {per_m:.0f} | {squeeze:.0f} | "
+                     f"{ends} |")
     prov = doc["provenance"]
     lines += ["", "Success is the task done within every limit: every robot within tolerance "
               "of its target, no collision (no robot within the threshold of an obstacle or "
               "the map's edge, at any control step or between them), and the box's roll and "
               "pitch below the limit throughout; 'reached' counts the episodes that got to "
-              "the targets whatever the tilt. Ratios and energies are over successful "
-              "episodes: the controller's total robot path over the plan's (the centralized "
-              "lattice planner, every robot more than the collision threshold from obstacles "
-              "and the map's edge). 'Common maps' takes the medians over the "
+              "the targets whatever the tilt. Ratios, energies and internal forces are medians "
+              "over successful episodes (an episode's internal force: the 95th percentile over "
+              "its control steps of the part of the robots' drive forces that squeezes or "
+              "stretches the box, testbed.sim.internal). Path ratios: the controller's "
+              "total robot path over the plan's (the centralized lattice planner, every "
+              "robot more than the collision threshold from obstacles and the map's edge). "
+              "'Common maps' takes the medians over the "
               f"{common['maps']} maps where every controller succeeded. The planner row is "
               "the robots tracking their paths of that plan." + _prior_words(doc), "",
               f"Commit {prov['commit']}, {prov['cpu']}, " + ", ".join(

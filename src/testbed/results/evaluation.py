@@ -77,4 +77,8 @@ def format_row(m: EpisodeMetrics, world: World) -> str:
             f"path {m.path_length_total_m:7.2f} m (x{m.path_ratio:.3f})  "
             f"min d_o {against(m.min_obstacle_distance_m, lim.collision_threshold_m):>5} m  "
             f"roll {against(m.max_abs_roll_deg, lim.max_tilt_deg)} "
-            f"pitch {against(m.max_abs_pitch_deg, lim.max_tilt_deg)} deg")
+            f"pitch {against(m.max_abs_pitch_deg, lim.max_tilt_deg)} deg"
+            + ("" if m.energy_j is None else f"  energy {m.energy_j / 1e3:.2f} kJ"
+               + ("" if m.energy_per_m_j is None else f" ({m.energy_per_m_j:.0f} J/m)"))
+            + ("" if m.internal_force_p95_n is None else
+               f"  F_int p95 {m.internal_force_p95_n:.0f} N"))

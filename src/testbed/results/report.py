@@ -33,6 +33,7 @@ from testbed.sim.world import World
 
 _HEADER = ("| scenario | controller | success | collision | path [m] | path / straight | "
            "min d_o [m] | max abs roll [deg] | max abs pitch [deg] | energy [kJ] | "
+           "energy per m [J/m] | internal force p95 [N] | "
            "max final error [m] | time [s] | meets the paper |")
 _NOTES = [
     "* paper rows: the paper reports success without collision, roll and pitch within "
@@ -66,6 +67,8 @@ def _row(scenario: str, label: str, m: EpisodeMetrics, meets: bool | None, world
          ) -> str:
     """A table row; a value shown beside a limit has enough digits for its verdict."""
     energy = "-" if m.energy_j is None else f"{m.energy_j / 1000:.1f}"
+    per_m = "-" if m.energy_per_m_j is None else f"{m.energy_per_m_j:.0f}"
+    squeeze = "-" if m.internal_force_p95_n is None else f"{m.internal_force_p95_n:.0f}"
     verdict = "-" if meets is None else ("yes" if meets else "no")
     lim = world.scenario.limits
     ratio = (against(m.path_ratio, paper_ratio(m.scenario), 3) if m.scenario in PAPER
@@ -74,7 +77,8 @@ def _row(scenario: str, label: str, m: EpisodeMetrics, meets: bool | None, world
             f"{'yes' if m.collided else 'no'} | {m.path_length_total_m:.2f} | "
             f"{ratio} | {against(m.min_obstacle_distance_m, lim.collision_threshold_m)} | "
             f"{against(m.max_abs_roll_deg, lim.max_tilt_deg)} | "
-            f"{against(m.max_abs_pitch_deg, lim.max_tilt_deg)} | {energy} | "
+            f"{against(m.max_abs_pitch_deg, lim.max_tilt_deg)} | {energy} | {per_m} | "
+            f"{squeeze} | "
             f"{against(max(m.final_error_m), lim.target_tolerance_m, 3)} | "
             f"{m.time_s:.1f} | {verdict} |")
 
@@ -82,16 +86,16 @@ def _row(scenario: str, label: str, m: EpisodeMetrics, meets: bool | None, world
 def _paper_row(name: str) -> str:
     path, straight = PAPER[name]
     return (f"| {name} | paper (Choi & Kim) | yes | no | {path:.2f} | {path / straight:.3f} | "
-            "> 1 | < 3 | < 3 | - | < 0.2 | - | - |")
+            "> 1 | < 3 | < 3 | - | - | - | < 0.2 | - | - |")
 
 
 def _reference_row(name: str, label: str, ratio: float, straight: float, min_do: str) -> str:
     """A row for a shortest-path reference (no episode behind it)."""
     if not math.isfinite(ratio):  # NaN: not computed; inf: no collision-free path
         path = "not computed (map too large, or cells too coarse)" if math.isnan(ratio) else "none"
-        return f"| {name} | {label} | - | - | {path} | " + "- | " * 7 + "- |"
+        return f"| {name} | {label} | - | - | {path} | " + "- | " * 9 + "- |"
     return (f"| {name} | {label} | - | no | {ratio * straight:.2f} | {ratio:.3f} | {min_do} | "
-            "- | - | - | 0 | - | - |")
+            "- | - | - | - | - | 0 | - | - |")
 
 
 def team_ratio(world: World) -> float:

@@ -23,6 +23,8 @@ class TeamState:
         box_quat: (B, 4) box orientation quaternion (w, x, y, z).
         failed: (B,) bool: the physics became invalid (MuJoCo warning, non-finite state).
         energy_j: (B,) positive actuator work so far in [J] (NaN where not modelled).
+        internal_n: (B,) the internal force of the robots' forces on the box at this step
+            in [N] (`testbed.sim.internal`; NaN where not modelled), or None.
     """
 
     robot_pos: np.ndarray
@@ -31,6 +33,7 @@ class TeamState:
     box_quat: np.ndarray
     failed: np.ndarray
     energy_j: np.ndarray
+    internal_n: np.ndarray | None = None
 
 
 class Backend(Protocol):

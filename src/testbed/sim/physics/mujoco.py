@@ -10,6 +10,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from testbed.sim.internal import internal_force
 from testbed.sim.physics.base import TeamState, team_size
 from testbed.sim.rotations import rotate
 from testbed.sim.world import World
@@ -73,7 +74,9 @@ class MujocoBackend:
     Energy is the positive work of the velocity actuators, sum over actuators of
     ``max(0, force * velocity)``: integrated every physics step with ``exact_energy``, or
     sampled once per control step otherwise (cheaper), or not at all with ``energy=False``
-    (NaN; training skips it when the fitness has no energy term).
+    (NaN; training skips it when the fitness has no energy term). The internal force
+    (`testbed.sim.internal`) of the robots' drive forces is sampled at the end of each
+    control period where energy is modelled (NaN otherwise).
     """
 
     name = "mujoco"
@@ -121,6 +124,8 @@ class MujocoBackend:
         self._force = np.zeros((self.n_episodes, n_act))
         self._velocity = np.zeros_like(self._force)
         self._warnings = np.zeros((self.n_episodes, len(self.datas[0].warning)), dtype=int)
+        self._attach = np.full((self.n_episodes, self.n_robots, 2), np.nan)
+        self._internal = np.full(self.n_episodes, np.nan)
 
     def reset(self) -> TeamState:
         """Spawn each team at its start pose and let it settle under zero commands."""
@@ -133,6 +138,7 @@ class MujocoBackend:
                 STEP_TIMER["seconds"] += time.perf_counter() - t0
             d.time = 0.0
             self._failed[b] = bool(d.warning.number.any())
+            self._attachment(b)
         self._energy[:] = 0.0 if self.energy else np.nan
         every = list(range(self.n_episodes))
         self._read(every)
@@ -165,6 +171,7 @@ class MujocoBackend:
                 warnings[b], qpos[b], qvel[b] = w, q, qd
                 if energy:
                     force[b], velocity[b] = f, v
+                    self._attachment(b)
             STEP_TIMER["seconds"] += spent
             STEP_TIMER["calls"] += len(rows)
             if self.energy:
@@ -187,7 +194,17 @@ class MujocoBackend:
                 work += float(p[p > 0].sum()) * sub_dt
             self._energy[b] += work
             self._warnings[b] = warnings
+            self._attachment(b)
         self._read(rows)
+
+    def _attachment(self, b: int) -> None:
+        """Episode b's planar drive force of each robot on the team [N] at the end of the
+        control period: its velocity actuators' forces (MuJoCo's ``actuator_force``), where
+        energy is modelled. The robots are fixed bodies of the box's tree (no joint, no
+        equality constraint), so MuJoCo's interaction forces (``cfrc_int``) do not carry the
+        actuators' forces; these are the forces the robots put on the one rigid body."""
+        if self.energy:
+            self._attach[b] = self._views[b].force.reshape(self.n_robots, 2)
 
     def _read(self, rows: list[int]) -> None:
         qpos, qvel, views = self._qpos, self._qvel, self._views
@@ -224,6 +241,8 @@ class MujocoBackend:
         vel = self._robot_vel  # planar part of v + w x r
         vel[rows, :, 0] = qvel[:, None, 0] + (wy * rz - wz * ry)
         vel[rows, :, 1] = qvel[:, None, 1] + (wz * rx - wx * rz)
+        if self.energy:
+            self._internal[rows] = internal_force(self._attach[rows], r_world[..., :2])
         return TeamState(
             robot_pos=self._robot_pos.copy(),
             robot_vel=self._robot_vel.copy(),
@@ -231,4 +250,5 @@ class MujocoBackend:
             box_quat=self._qpos[:, 3:7].copy(),
             failed=self._failed.copy(),
             energy_j=self._energy.copy(),
+            internal_n=self._internal.copy(),
         )
