@@ -1,6 +1,9 @@
 """Run every benchmark of BENCHMARKS.md, one after the other, and print their tables.
 
-Run: ``python bench/run_all.py [--quick] [--only NAME ...] [--out bench.md]``. Each benchmark
+Run: ``python bench/run_all.py [--quick] [--only NAME ...] [--out bench.md]``, and
+``--write BENCHMARKS.md --run NAME=DIR ...`` to regenerate that file's many-map tables from
+the benchmark runs' ``benchmark.json`` (`bench/tables.py`; ``--tables-only`` runs nothing
+else). Each benchmark
 runs in its own process (so that one's caches and threads do not touch the next), with the
 machine and the versions printed first, as every table of BENCHMARKS.md states them.
 ``--quick`` runs the short variants (for a smoke test; the tables of BENCHMARKS.md use the
@@ -33,6 +36,7 @@ BENCHMARKS = {
     "planner": ("bench_planner.py", [], ["--maps", "1", "--size", "30"]),
     "scaling": ("bench_scaling.py", [], ["--robots", "4", "8", "--maps", "100",
                                          "--dem-cells", "0", "--seconds", "2"]),
+    "env": ("bench_env.py", [], ["--repeat", "1"]),
 }
 
 
@@ -51,7 +55,21 @@ def main() -> int:
     p.add_argument("--quick", action="store_true", help="the short variants (a smoke test)")
     p.add_argument("--only", nargs="+", choices=sorted(BENCHMARKS), default=None)
     p.add_argument("--out", type=Path, default=None, help="also write everything here")
+    p.add_argument("--write", type=Path, default=None, metavar="BENCHMARKS.md",
+                   help="rewrite this file's many-map tables from --run (bench/tables.py)")
+    p.add_argument("--run", action="append", default=[], metavar="NAME=DIR",
+                   help="the benchmark run (DIR/benchmark.json) of the table NAME")
+    p.add_argument("--tables-only", action="store_true",
+                   help="only rewrite the tables (--write), run no benchmark")
     args = p.parse_args()
+    if args.write is not None:
+        import tables
+
+        text, done = tables.rewrite(args.write.read_text(), tables.parse_runs(args.run))
+        args.write.write_text(text)
+        print(f"wrote the tables {', '.join(done) or '(none)'} in {args.write}", flush=True)
+    if args.tables_only:
+        return 0
     parts = [f"machine: {machine()}", ""]
     print(parts[0], flush=True)
     failed = 0

@@ -1,0 +1,40 @@
+"""BENCHMARKS.md's many-map tables are written from benchmark.json, block by block."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from _support import REPO
+
+
+def _doc() -> dict:
+    stats = {"n": 10, "successes": 9, "success_ci95": [0.6, 0.98], "reached": 10,
+             "collision_rate": 0.1, "timeout_rate": 0.0, "tilt_violation_rate": 0.1,
+             "ratio_to_planner_median": 1.004, "ratio_to_planner_p90": 1.03,
+             "energy_j_median": 2300.0, "energy_per_m_j_median": 28.4,
+             "internal_force_p95_n_median": 250.2, "wall_s": 100.0,
+             "ends": {"collision": 1, "success": 9}}
+    return {"maps": 10, "plans_found": 10, "common": {"maps": 9, "gfs-guided": 1.002},
+            "controllers": {"gfs-guided": stats},
+            "provenance": {"commit": "abcdef0123", "cpu": "AMD EPYC, 2 vCPUs"}}
+
+
+def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "benchmark.json").write_text(json.dumps(_doc()))
+    md = tmp_path / "B.md"
+    md.write_text("# B\n\n<!-- table: a -->\nold\n<!-- /table -->\n\nprose\n"
+                  "<!-- table: b -->\nkept\n<!-- /table -->\n")
+    proc = subprocess.run([sys.executable, str(REPO / "bench" / "run_all.py"), "--write",
+                           str(md), "--run", f"a={run}", "--tables-only"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    text = md.read_text()
+    assert "old" not in text and "kept" in text and "prose" in text
+    row = next(line for line in text.splitlines() if line.startswith("| gfs-guided"))
+    assert row == ("| gfs-guided | 9/10 [0.60, 0.98] | 10 | 1 | 0 | 1 | 1.004, 1.030 | 1.002 | "
+                   "2.30 | 28 | 250 |")
+    assert "10 maps, a plan on 10, common maps 9; 100 s of episodes; commit abcdef0" in text
