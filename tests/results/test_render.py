@@ -195,3 +195,18 @@ def test_scale_bar_lengths() -> None:
 
     assert [_nice_length(x) for x in (0.7, 1.0, 3.3, 7.0, 19.0, 240.0)] == [
         0.5, 1.0, 2.0, 5.0, 10.0, 200.0]
+
+
+def test_render_several_scenarios_into_a_directory(write_scenario, flat_doc, tmp_path) -> None:
+    a = write_scenario({**flat_doc, "name": "one"})
+    b = write_scenario({**flat_doc, "name": "two"})
+    out = tmp_path / "videos"
+    proc = _run_render(["--scenario", str(a), str(b), "--controller", "apf", "--max-time-s",
+                        "2", "--fps", "5", "--width", "160", "--height", "128", "--out",
+                        str(out)])
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert sorted(p.name for p in out.iterdir()) == ["one.mp4", "two.mp4"]
+    assert _frames(out / "two.mp4").shape[1:] == (128, 160, 3)
+    bad = _run_render(["--scenario", str(a), str(b), "--history", str(tmp_path / "h.npz"),
+                       "--out", str(out)])
+    assert bad.returncode == 2 and "--history replays one episode" in bad.stderr
