@@ -33,7 +33,10 @@ def table(doc: dict) -> str:
     """The Markdown table of one benchmark.json."""
     lines = [HEADER, "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1]) + " |"]
     n_common = doc["common"]["maps"]
-    for name, s in doc["controllers"].items():
+    first = [n for n, _ in doc.get("settings", {}).get("controllers", [])]
+    names = [n for n in first if n in doc["controllers"]]
+    for name in [*names, *sorted(set(doc["controllers"]) - set(names))]:  # the run's order
+        s = doc["controllers"][name]
         low, high = s["success_ci95"]
         ends = s["ends"]
         lines.append(
