@@ -229,3 +229,25 @@ def test_a_teams_episode_does_not_depend_on_its_batch(hidden_rock, write_scenari
     pair = run_episodes([hidden_rock, other], _guided(Replanning()), "kinematic")
     assert pair[1].link["replans"] >= 1 and alone.link["replans"] >= 1
     np.testing.assert_array_equal(alone.robot_pos, pair[0].robot_pos)
+
+
+def test_the_re_planners_surface_widens_the_sensed_bumps() -> None:
+    """With ``bump_widen_m`` 0.5 a sensed 0.1 m bump on 0.5 m cells is as high on its four
+    neighbours too (not the diagonal ones, 0.71 m away); without it the surface is the
+    shared one."""
+    from types import SimpleNamespace
+
+    prior, _ = _maps(rock=None)
+    flat = ElevationMap(np.zeros((61, 61)), 0.5, 0.5)
+    bumpy = np.zeros((61, 61))
+    bumpy[30, 30] = 0.1
+    k = TeamKnowledge(prior, prior, 8.0, Link(), "t", flat, ElevationMap(bumpy, 0.5, 0.5))
+    k.step(0, np.array([[15.0, 15.0]]))
+    k.step(1, np.array([[15.0, 15.0]]))
+    team = SimpleNamespace(knowledge=k, world=SimpleNamespace(prior_ground=flat))
+    for widen, cells in ((0.5, 5), (0.0, 1)):
+        gfs = SimpleNamespace(rules=Replanning(bump_widen_m=widen))
+        z = ReplanningGFS._surface(gfs, team).elevation
+        assert (z == 0.1).sum() == cells and z[30, 30] == 0.1 and z[31, 31] == 0.0
+    assert replanning_of({"clearance_extra_m": 0.2, "bump_widen_m": 0.5}) == Replanning(
+        clearance_extra_m=0.2, bump_widen_m=0.5)

@@ -30,10 +30,11 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
-from testbed.control.knowledge import Link, TeamKnowledge
+from testbed.control.knowledge import Link, TeamKnowledge, _disc
 from testbed.control.sensing import Observation
 from testbed.planning.guide import Guidance, guide_plan
 from testbed.planning.local import (
@@ -45,6 +46,8 @@ from testbed.planning.local import (
     splice,
 )
 from testbed.planning.tilt import max_tilt
+from testbed.terrain.clearance import ClearanceField
+from testbed.terrain.elevation import ElevationMap
 
 if TYPE_CHECKING:
     from testbed.control.gfs import GFSController
@@ -70,6 +73,15 @@ class Replanning:
         hazard_m: A sensed height this far above the prior's is a hazard the plan keeps the
             clearance from, as from an obstacle (a rock too small for the analysis, which
             tilts the object when a robot drives over it), in [m]; None: none.
+        clearance_extra_m: A re-plan asks for this much more clearance than it needs, and
+            takes the clearance it needs only where that has no plan, so that a robot that
+            strays from its new path a little does not come within the threshold of what
+            the plan went round, in [m].
+        bump_widen_m: The re-planner weighs the tilt on the shared surface with each sensed
+            height above the prior's widened by this much (the highest such height within
+            this distance of a cell), so that a plan passes a small rock this much wider
+            than its top and a robot that strays from its path does not climb it; the
+            ``tilted`` check reads the same surface, in [m]; 0: the shared surface itself.
         link: The broadcast the robots share their sensing and positions over.
     """
 
@@ -81,6 +93,8 @@ class Replanning:
     stall_m: float = 0.5
     stall_extra_m: float = 0.3
     hazard_m: float | None = None
+    clearance_extra_m: float = 0.0
+    bump_widen_m: float = 0.0
     link: Link = field(default_factory=Link)
 
 
@@ -233,13 +247,30 @@ class ReplanningGFS:
         offsets = team.world.layout.offsets
         pts = robot_paths(team.poses[ahead], offsets)
         d, _ = cKDTree(centres).query(pts.reshape(-1, 2))
-        near = (d.reshape(pts.shape[:2]) <= 1.5 * max(tm.dx, tm.dy)).any(axis=1)
+        reach = 1.5 * max(tm.dx, tm.dy) + self.rules.bump_widen_m
+        near = (d.reshape(pts.shape[:2]) <= reach).any(axis=1)
         if not near.any():
             return None
         limit = team.world.scenario.limits.max_tilt_deg - self.guidance.tilt_margin_deg
-        tilt = max_tilt(team.knowledge.shared_ground(), team.poses[ahead[near]], offsets)
+        tilt = max_tilt(self._surface(team), team.poses[ahead[near]], offsets)
         over = ahead[near][tilt > limit]
         return int(over.max()) if over.size else None
+
+    def _surface(self, team: _Team) -> ElevationMap | None:
+        """The surface the team weighs the tilt on: the shared one, with each sensed height
+        above the prior's widened by ``bump_widen_m`` (`Replanning`)."""
+        ground = team.knowledge.shared_ground()
+        w = self.rules.bump_widen_m
+        if ground is None or w <= 0:
+            return ground
+        prior = team.world.prior_ground.elevation
+        bump = np.maximum(ground.elevation - prior, 0.0)
+        r, c = _disc(w, ground.dx, ground.dy)
+        foot = np.zeros((2 * r.max() + 1, 2 * c.max() + 1), dtype=bool)
+        foot[r + r.max(), c + c.max()] = True
+        wide = ndimage.maximum_filter(bump, footprint=foot, mode="constant", cval=0.0)
+        return ElevationMap(np.maximum(ground.elevation, prior + wide), ground.dx, ground.dy,
+                            "shared, widened")
 
     def _replan(self, team: _Team, here: np.ndarray, last: int, clearance: float,
                 why: str) -> bool:
@@ -250,13 +281,34 @@ class ReplanningGFS:
         start = here.copy()
         start[2] = team.poses[team.place, 2] + math.remainder(
             here[2] - team.poses[team.place, 2], 2 * math.pi)  # the plan's turn, unwrapped
-        shared, ground = team.knowledge.shared_map(), team.knowledge.shared_ground()
+        shared, ground = team.knowledge.shared_map(), self._surface(team)
         g = self.guidance
         tilt = None if g.tilt_margin_deg is None else team.world.scenario.limits.max_tilt_deg
-        for window in (r.window_m, 3 * r.window_m, 0.0):
-            new = plan_between(shared, ground, team.world.layout.offsets, start,
-                               team.poses[goal_i], clearance, window, g.margin_m,
-                               g.margin_weight, tilt, g.spacing_m, g.headings)
+        offsets = team.world.layout.offsets
+        thr = team.world.scenario.limits.collision_threshold_m
+        # the clearances asked for, most first: the extra, the one needed, the threshold
+        asked = sorted({clearance + r.clearance_extra_m, clearance, thr}, reverse=True)
+        field = ClearanceField([shared])
+
+        def clear_of(poses: np.ndarray) -> np.ndarray:
+            _, d = field.query(robot_paths(poses, offsets).reshape(1, -1, 2))
+            return d.reshape(len(poses), -1).min(axis=1)
+
+        start_d = float(clear_of(start[None])[0])
+        rest_d = clear_of(team.poses[goal_i:])
+        new = None
+        for c in asked:
+            ok = np.flatnonzero(rest_d > c)
+            if start_d <= c or not ok.size:  # no plan starts or ends there at c
+                continue
+            at = goal_i + int(ok[0])  # the first pose of the old plan clear at c from there
+            for window in (r.window_m, 3 * r.window_m, 0.0):
+                new = plan_between(shared, ground, offsets, start, team.poses[at], c,
+                                   window, g.margin_m, g.margin_weight, tilt, g.spacing_m,
+                                   g.headings)
+                if new is not None:
+                    goal_i = at
+                    break
             if new is not None:
                 break
         team.replans += 1
