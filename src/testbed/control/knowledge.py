@@ -58,7 +58,7 @@ class Link:
                 "range_m": float(self.range_m), "seed": int(self.seed)}
 
 
-def _disc(radius_m: float, dx: float, dy: float) -> tuple[np.ndarray, np.ndarray]:
+def disc_cells(radius_m: float, dx: float, dy: float) -> tuple[np.ndarray, np.ndarray]:
     """Row and column offsets of the cells whose centres lie within a radius of a cell's."""
     rr, rc = int(math.ceil(radius_m / dy)), int(math.ceil(radius_m / dx))
     r, c = np.mgrid[-rr:rr + 1, -rc:rc + 1]
@@ -107,7 +107,7 @@ class TeamKnowledge:
             if hazard_m is not None:
                 self._target &= ~(self._true_z - self.elevation > hazard_m)
         self._differs = prior.traversable != self._target
-        self._disc = None if math.isinf(self.range_m) else _disc(self.range_m, truth.dx,
+        self._disc = None if math.isinf(self.range_m) else disc_cells(self.range_m, truth.dx,
                                                                  truth.dy)
 
     @property

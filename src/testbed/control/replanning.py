@@ -34,7 +34,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
-from testbed.control.knowledge import Link, TeamKnowledge, _disc
+from testbed.control.knowledge import Link, TeamKnowledge, disc_cells
 from testbed.control.sensing import Observation
 from testbed.planning.guide import Guidance, guide_plan
 from testbed.planning.local import (
@@ -265,7 +265,7 @@ class ReplanningGFS:
             return ground
         prior = team.world.prior_ground.elevation
         bump = np.maximum(ground.elevation - prior, 0.0)
-        r, c = _disc(w, ground.dx, ground.dy)
+        r, c = disc_cells(w, ground.dx, ground.dy)
         foot = np.zeros((2 * r.max() + 1, 2 * c.max() + 1), dtype=bool)
         foot[r + r.max(), c + c.max()] = True
         wide = ndimage.maximum_filter(bump, footprint=foot, mode="constant", cval=0.0)
