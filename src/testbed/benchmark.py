@@ -10,6 +10,7 @@ from testbed._cli import (
     ArgParser,
     add_fault_options,
     add_scenario_option,
+    fraction,
     int_at_least,
     path_arg,
     positive_float,
@@ -33,17 +34,6 @@ def _controller(text: str) -> tuple[str, str]:
     return name.strip(), absolute(source.strip())
 
 
-def _fraction(text: str) -> float:
-    """An argparse type: a number in [0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be a fraction in [0, 1], got {text}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     p = ArgParser(prog="python -m testbed.benchmark",
@@ -62,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                         "orbital: each with a rock field on its truth whose rocks under 1.5 m "
                         "are missing from the prior map the team plans on, and a finite "
                         "sensing range (scenario files run as they are either way)")
-    p.add_argument("--rock-abundance", type=_fraction, default=None, metavar="K",
+    p.add_argument("--rock-abundance", type=fraction, default=None, metavar="K",
                    help="the orbital world's rock abundance, the rocks' share of the ground "
                         "(Golombek & Rapp's k, in [0, 1]; default 0.07)")
     p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",

@@ -9,6 +9,7 @@ import sys
 from testbed._cli import (
     SCENARIO_HELP,
     ArgParser,
+    fraction,
     int_at_least,
     path_arg,
     positive_float,
@@ -82,6 +83,14 @@ def _parser() -> ArgParser:
                         "lookahead_on_plan); by default it steers as trained, with the two "
                         "run-time rules heed_below_plan_m=0.05 and lookahead_on_plan=true "
                         "where the training left them off (testbed.training.steering)")
+    p.add_argument("--world", choices=("known", "orbital"), default="known",
+                   help="known: the generated maps as they are; orbital: each with the "
+                        "benchmark's orbital rock field on its truth (the rocks under 1.5 m "
+                        "off the prior the plans are made on) and a finite sensing range")
+    p.add_argument("--rock-abundance", type=fraction, default=None, metavar="K",
+                   help="the orbital maps' rock abundance (Golombek & Rapp's k; default 0.07)")
+    p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",
+                   help="the orbital maps' sensing range of each robot (default 10)")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk may change)")
@@ -105,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
             population=args.population, generations=args.generations, stall=args.stall,
             seed=args.seed, chunk_size=args.chunk_size, init=args.init,
             penalties=tuple(args.penalty), guidance=tuple(args.guidance),
-            run_guidance=tuple(args.run_guidance), resume=args.resume,
+            run_guidance=tuple(args.run_guidance), world=args.world,
+            rock_abundance=args.rock_abundance, sensing_range_m=args.sensing_range,
+            resume=args.resume,
             out=args.out)
         # a polite kill (SIGTERM, as from a cluster's scheduler) stops like Ctrl-C: the workers
         # are shut down and the last checkpoint stays valid

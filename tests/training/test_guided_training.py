@@ -277,3 +277,37 @@ def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN
     assert "nothing to train on" in capsys.readouterr().err
     assert train_cli.main(["--map-size", "5", "--out", str(tmp_path / "t")]) == 2
     assert "--map-size" in capsys.readouterr().err
+
+
+def test_an_orbital_run_trains_on_rock_fields_and_records_them(tmp_path: Path,
+                                                               capsys) -> None:  # noqa: ANN001
+    """--world orbital writes the training maps with the orbital world's rock field, the small
+    rocks off the prior and a sensing range, fixed before any episode; the run records it and
+    a resume keeps it."""
+    import tomllib
+
+    out = tmp_path / "orbital"
+    assert _guided(out, 1, "--world", "orbital", "--rock-abundance", "0.1",
+                   "--sensing-range", "8") == 0
+    maps = sorted((out / "maps").glob("gen-*.toml"))
+    assert len(maps) == 4
+    for path in maps:
+        doc = tomllib.loads(path.read_text())
+        assert doc["terrain"]["rocks"]["abundance"] == 0.1
+        assert doc["terrain"]["rocks"]["detect_m"] == 1.5
+        assert doc["sensing"]["range_m"] == 8.0
+    tr = json.loads((out / "controller.json").read_text())["training"]
+    assert tr["world"] == {"kind": "orbital", "rock_abundance": 0.1, "sensing_range_m": 8.0}
+    assert train_cli.main(["--resume", str(out), "--generations", "2"]) == 0
+    again = json.loads((out / "controller.json").read_text())["training"]
+    assert again["world"] == tr["world"]
+    for extra, fragment in ((["--rock-abundance", "0.1"], "need --world orbital"),
+                            (["--world", "orbital", "--rock-abundance", "1.5"], "[0, 1]"),
+                            (["--world", "orbital", "--sensing-range", "0.5"], "must exceed"),
+                            (["--mode", "reactive", "--world", "orbital"], "guided run")):
+        try:
+            code = train_cli.main([*extra, "--out", str(tmp_path / "bad")])
+        except SystemExit as stop:  # a usage error, from the parser
+            code = stop.code
+        assert code == 2
+        assert fragment in capsys.readouterr().err

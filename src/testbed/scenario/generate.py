@@ -171,15 +171,19 @@ class TeamShape:
                    obj.vertices)
 
 
-def write_training_maps(seeds: Sequence[int], out: Path, size_m: float = 100.0) -> list[Path]:
+def write_training_maps(seeds: Sequence[int], out: Path, size_m: float = 100.0,
+                        orbital: tuple[float, float] | None = None) -> list[Path]:
     """Generate the maps of ``seeds`` (`map_spec`) and write each as ``out/gen-<seed>.toml``
-    (a file written before with the same content is kept); returns their paths in order."""
+    (a file written before with the same content is kept); returns their paths in order.
+    With ``orbital`` (the rock abundance and the sensing range [m]), each map is the orbital
+    world's (`orbital_doc`: a rock field on its truth, the small rocks off its prior)."""
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for seed in seeds:
         g = generate(int(seed), map_spec(int(seed), size_m))
+        doc = g.doc if orbital is None else orbital_doc(g.doc, int(seed), *orbital)
         path = out / f"{g.doc['name']}.toml"
-        text = to_toml(g.doc)
+        text = to_toml(doc)
         if not path.exists() or path.read_text(encoding="utf-8") != text:
             atomic_write_text(path, text)
         paths.append(path)

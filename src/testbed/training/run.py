@@ -45,6 +45,7 @@ DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
 INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
 MODES = ("guided", "reactive")
+WORLDS = ("known", "orbital")  # the worlds of a guided run's generated maps
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
                  "mode", "maps", "guidance", "run_guidance")
@@ -84,6 +85,12 @@ class TrainSettings:
         run_guidance: ``NAME=VALUE`` changes of the steering that a guided run's controller
             file gets (`testbed.training.steering.run_guidance`: as trained, with the two
             run-time rules on where the training left them off).
+        world: "known" (default: the generated maps as they are) or "orbital" (a guided
+            run's maps each with the orbital world's rock field on its truth, the rocks under
+            1.5 m off the prior it plans on, and a finite sensing range:
+            `testbed.scenario.generate.orbital_doc`).
+        rock_abundance: The orbital maps' rock abundance k (default 0.07).
+        sensing_range_m: The orbital maps' sensing range in [m] (default 10).
         resume: Continue the run in this directory (only generations, stall and chunk_size
             may change).
         out: A new run's directory (default runs/default).
@@ -106,6 +113,9 @@ class TrainSettings:
     penalties: tuple[str, ...] = ()
     guidance: tuple[str, ...] = ()
     run_guidance: tuple[str, ...] = ()
+    world: str = "known"
+    rock_abundance: float | None = None
+    sensing_range_m: float | None = None
     resume: Path | None = None
     out: Path | None = None
     progress: bool = True
@@ -131,6 +141,7 @@ class _Run:
     map_cap: float | None = None
     stages: tuple[tuple[tuple[int, ...], int], ...] = field(default=())
     file_guidance: Guidance | None = None  # what its controller file steers with, if not that
+    world: dict[str, Any] | None = None  # the orbital world of its maps: k and the range
 
     def steers(self) -> Guidance | None:
         """The guidance of the run's controller files (None: a reactive GFS)."""
@@ -149,7 +160,9 @@ class _Run:
                 "guidance": None if self.guidance is None else self.guidance.to_dict(),
                 "run_guidance": None if self.file_guidance is None
                 else self.file_guidance.to_dict(),
-                "stages": [[list(i), g] for i, g in self.stages]}
+                "stages": [[list(i), g] for i, g in self.stages],
+                "world": {"kind": "known"} if self.world is None else
+                {"kind": "orbital", **self.world}}
 
 
 @contextmanager
@@ -232,22 +245,53 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     if not guided:
         for flag, asked in (("guidance", settings.guidance), ("run-guidance",
                                                               settings.run_guidance),
-                            ("penalty tracking_per_m", penalties.tracking_per_m > 0)):
+                            ("penalty tracking_per_m", penalties.tracking_per_m > 0),
+                            ("world orbital", settings.world != "known")):
             if asked:
                 raise SettingError(f"--{flag} is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
     steers = run_guidance(guidance, settings.run_guidance)  # refused before any map is made
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
+    world = _world(settings)
     seeds = tuple(range(TRAINING_SEED, TRAINING_SEED + n_maps))
     if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
         raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
-    scenarios = given + write_training_maps(seeds, run_dir / MAPS_DIR, settings.map_size_m)
+    scenarios = given + write_training_maps(
+        seeds, run_dir / MAPS_DIR, settings.map_size_m,
+        None if world is None else (world["rock_abundance"], world["sensing_range_m"]))
     # built once: the training's objective finds these worlds in its per-process cache
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers)
+                seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world)
+
+
+def _world(settings: TrainSettings) -> dict[str, float] | None:
+    """The orbital world of a guided run's maps (None: the known world).
+
+    Raises:
+        SettingError: For an unknown world, or rock or sensing settings without the orbital
+            world or out of range.
+    """
+    from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
+    from testbed.scenario.spec import LimitsSpec
+
+    asked = (settings.rock_abundance, settings.sensing_range_m)
+    if settings.world not in WORLDS:
+        raise SettingError(f"--world {settings.world!r}: expected one of {', '.join(WORLDS)}")
+    if settings.world == "known":
+        if asked != (None, None):
+            raise SettingError("--rock-abundance and --sensing-range need --world orbital")
+        return None
+    k = ORBITAL_ABUNDANCE if asked[0] is None else float(asked[0])
+    reach = ORBITAL_RANGE_M if asked[1] is None else float(asked[1])
+    if not 0.0 <= k <= 1.0:
+        raise SettingError(f"--rock-abundance {k:g}: must be a fraction in [0, 1]")
+    if not (math.isfinite(reach) and reach > LimitsSpec().collision_threshold_m):
+        raise SettingError(f"--sensing-range {reach:g}: must exceed the generated maps' "
+                           f"collision threshold ({LimitsSpec().collision_threshold_m:g} m)")
+    return {"rock_abundance": k, "sensing_range_m": reach}
 
 
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
@@ -271,6 +315,10 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         map_cap = None if stored.get("map_cap") is None else float(stored["map_cap"])
         # a run begun before the run-time rules writes its file as trained, as it would have
         steers = _guidance_of(stored, "run_guidance")
+        kept = stored.get("world") or {"kind": "known"}
+        world = None if kept.get("kind", "known") == "known" else {
+            "rock_abundance": float(kept["rock_abundance"]),
+            "sensing_range_m": float(kept["sensing_range_m"])}
         stages = tuple((tuple(int(i) for i in idx), int(g))
                        for idx, g in stored.get("stages", []))
         if any(not idx or min(idx) < 0 or max(idx) >= len(stored["scenarios"])
@@ -304,7 +352,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stages = (*stages[:-1], (stages[-1][0], max(0, config.generations - done)))
     return _Run(scenarios, physics, init, penalties, config, mode,
                 tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages,
-                steers)
+                steers, world)
 
 
 def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingObjective:
