@@ -25,8 +25,13 @@ HEADER = ("| controller | success [95% CI] | reached | collision | timeout | til
           "internal force p95 [N] |")
 
 
-def _num(v: float, fmt: str) -> str:
+def _num(v: float | None, fmt: str) -> str:
+    """A number, or "-" for none (JSON's null, NaN)."""
     return "-" if v is None or v != v else format(v, fmt)
+
+
+def _kj(v: float | None) -> float | None:
+    return None if v is None else v / 1e3
 
 
 def table(doc: dict) -> str:
@@ -46,7 +51,7 @@ def table(doc: dict) -> str:
             f"{round(s['tilt_violation_rate'] * s['n'])} | "
             f"{_num(s['ratio_to_planner_median'], '.3f')}, "
             f"{_num(s['ratio_to_planner_p90'], '.3f')} | {_num(doc['common'][name], '.3f')} | "
-            f"{_num(s['energy_j_median'] / 1e3, '.2f')} | "
+            f"{_num(_kj(s['energy_j_median']), '.2f')} | "
             f"{_num(s.get('energy_per_m_j_median'), '.0f')} | "
             f"{_num(s.get('internal_force_p95_n_median'), '.0f')} |")
     prov = doc["provenance"]

@@ -16,9 +16,13 @@ def _doc() -> dict:
              "energy_j_median": 2300.0, "energy_per_m_j_median": 28.4,
              "internal_force_p95_n_median": 250.2, "wall_s": 100.0,
              "ends": {"collision": 1, "success": 9}}
-    return {"maps": 10, "plans_found": 10, "common": {"maps": 9, "gfs-guided": 1.002},
-            "controllers": {"gfs-guided": stats},
-            "provenance": {"commit": "abcdef0123", "cpu": "AMD EPYC, 2 vCPUs"}}
+    return {"maps": 10, "plans_found": 10, "common": {"maps": 9, "gfs-guided": 1.002, "apf": None},
+            "controllers": {"gfs-guided": stats,
+                            "apf": {**stats, "successes": 0, "energy_j_median": None,
+                                    "ratio_to_planner_median": None,
+                                    "internal_force_p95_n_median": float("nan")}},
+            "provenance": {"commit": "abcdef0123", "cpu": "AMD EPYC, 2 vCPUs"},
+            "settings": {"controllers": [["gfs-guided", "x.json"], ["apf", "apf"]]}}
 
 
 def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
@@ -37,4 +41,7 @@ def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
     row = next(line for line in text.splitlines() if line.startswith("| gfs-guided"))
     assert row == ("| gfs-guided | 9/10 [0.60, 0.98] | 10 | 1 | 0 | 1 | 1.004, 1.030 | 1.002 | "
                    "2.30 | 28 | 250 |")
-    assert "10 maps, a plan on 10, common maps 9; 100 s of episodes; commit abcdef0" in text
+    nothing = next(line for line in text.splitlines() if line.startswith("| apf"))
+    assert nothing.endswith("| -, 1.030 | - | - | 28 | - |")  # none (JSON null) and NaN
+    assert text.index("| gfs-guided") < text.index("| apf")  # the run's order
+    assert "10 maps, a plan on 10, common maps 9; 200 s of episodes; commit abcdef0" in text
