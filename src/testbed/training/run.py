@@ -40,12 +40,12 @@ from testbed.training.ga.config import GAConfig
 from testbed.training.ga.loop import PHYSICS_SEEN, run_ga
 from testbed.training.outputs import stage_outputs, write_outputs
 from testbed.training.steering import parse_guidance, run_guidance
+from testbed.training.worlds import orbital_maps
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
 INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
 MODES = ("guided", "reactive")
-WORLDS = ("known", "orbital")  # the worlds of a guided run's generated maps
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
                  "mode", "maps", "guidance", "run_guidance")
@@ -253,7 +253,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     steers = run_guidance(guidance, settings.run_guidance)  # refused before any map is made
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
-    world = _world(settings)
+    world = orbital_maps(settings.world, settings.rock_abundance, settings.sensing_range_m)
     seeds = tuple(range(TRAINING_SEED, TRAINING_SEED + n_maps))
     if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
         raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
@@ -266,32 +266,6 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
                 seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world)
 
-
-def _world(settings: TrainSettings) -> dict[str, float] | None:
-    """The orbital world of a guided run's maps (None: the known world).
-
-    Raises:
-        SettingError: For an unknown world, or rock or sensing settings without the orbital
-            world or out of range.
-    """
-    from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
-    from testbed.scenario.spec import LimitsSpec
-
-    asked = (settings.rock_abundance, settings.sensing_range_m)
-    if settings.world not in WORLDS:
-        raise SettingError(f"--world {settings.world!r}: expected one of {', '.join(WORLDS)}")
-    if settings.world == "known":
-        if asked != (None, None):
-            raise SettingError("--rock-abundance and --sensing-range need --world orbital")
-        return None
-    k = ORBITAL_ABUNDANCE if asked[0] is None else float(asked[0])
-    reach = ORBITAL_RANGE_M if asked[1] is None else float(asked[1])
-    if not 0.0 <= k <= 1.0:
-        raise SettingError(f"--rock-abundance {k:g}: must be a fraction in [0, 1]")
-    if not (math.isfinite(reach) and reach > LimitsSpec().collision_threshold_m):
-        raise SettingError(f"--sensing-range {reach:g}: must exceed the generated maps' "
-                           f"collision threshold ({LimitsSpec().collision_threshold_m:g} m)")
-    return {"rock_abundance": k, "sensing_range_m": reach}
 
 
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
