@@ -9,11 +9,13 @@ import pytest
 from _support import REPO
 
 # words of how the project was made, which a user cannot know
-PROCESS = re.compile(r"\b(stops? \d+|issues? \d+|sessions?\b)|/tmp/|this machine", re.I)
+PROCESS = re.compile(r"\b(stops?[\s-]+\d+|issues?[\s-]+\d+|sessions?\b|this stop|earlier stops"
+                     r"|the last note)|/tmp/|this machine", re.I)
 PRODUCT = [REPO / "README.md", REPO / "BENCHMARKS.md", *sorted((REPO / "docs").glob("*.md")),
            *sorted((REPO / "scenarios").glob("*.toml")),
            *sorted((REPO / "src" / "testbed").rglob("*.py")),
-           *sorted((REPO / "bench").glob("*.py"))]
+           *sorted((REPO / "bench").glob("*.py")), *sorted((REPO / "examples").glob("*.py")),
+           *sorted((REPO / "models").glob("*.json")), REPO / "pyproject.toml"]
 
 
 @pytest.mark.parametrize("name", ["README.md", "BENCHMARKS.md"])
@@ -28,7 +30,9 @@ def test_no_process_vocabulary(path) -> None:
 
 
 def test_the_process_check_bites() -> None:
-    for text in ("at stop 22", "since issue 16", "in this session", "/tmp/x", "on this machine"):
+    for text in ("at stop 22", "since issue 16", "in this session", "/tmp/x", "on this machine",
+                 "the stop-21 genome", "stop\n22's run", "before this stop's change",
+                 "quoted for earlier stops"):
         assert PROCESS.search(text), text
     assert not PROCESS.search("the robots stop at the target; issues of tilt")
 
