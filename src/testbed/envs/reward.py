@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from testbed.errors import finite_number
+
 TERMS = ("progress", "time", "energy", "tilt", "collision", "success")
 FAILURES = ("collision", "out_of_map", "physics")  # the ends the collision term punishes
 
@@ -52,8 +54,8 @@ class RewardWeights:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                    np.isfinite(v) and v >= 0):
+            number = finite_number(v)
+            if number is None or number < 0:
                 raise ValueError(f"reward weight {f.name!r} must be a finite number >= 0, "
                                  f"got {v!r}")
 

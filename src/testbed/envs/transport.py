@@ -16,7 +16,7 @@ gives the same map and, with the same actions, the same episode, bit for bit.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -82,7 +82,7 @@ class TransportParallelEnv(ParallelEnv):
             n = len(shape.attach or shape.object_vertices) or 4
             extent, speed = (self.map_size_m, self.map_size_m), RobotSpec().max_speed_mps
             reach = self.sensing_range_m if world == "orbital" else np.inf
-        self.bounds = Bounds.of(tuple(extent), np.inf if reach is None else reach, speed)
+        self.bounds = Bounds.of(tuple(extent), reach, speed)
         self.max_speed_mps = speed
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -202,7 +202,7 @@ class TransportParallelEnv(ParallelEnv):
 
 
 def controller_actions(controller: Any, env: TransportParallelEnv  # noqa: ANN401
-                       ) -> callable:
+                       ) -> Callable[[Sequence[str] | None], dict[str, np.ndarray]]:
     """A controller as per-agent policies: a function of the environment's last observation
     that returns every agent's action, each robot's computed from its own row (bound to the
     episode's world first if the controller plans). Call it after each ``reset``."""
