@@ -37,8 +37,11 @@ def internal_part(forces: np.ndarray, points: np.ndarray) -> np.ndarray:
     points: the forces less the least-norm forces of the same net force and moment."""
     g = grasp_matrix(points)
     f = forces.reshape(*forces.shape[:-2], -1)
-    moving = np.einsum("...ij,...j->...i", np.linalg.pinv(g), np.einsum("...ij,...j->...i",
-                                                                      g, f))
+    # G+ = G^T (G G^T)^-1: G has full row rank for any points not all at one place, so a 3 x 3
+    # solve replaces the pseudo-inverse's SVD (this runs at every control step)
+    wrench = np.einsum("...ij,...j->...i", g, f)
+    gram = np.einsum("...ik,...jk->...ij", g, g)
+    moving = np.einsum("...ji,...j->...i", g, np.linalg.solve(gram, wrench[..., None])[..., 0])
     return (f - moving).reshape(forces.shape)
 
 
