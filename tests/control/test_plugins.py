@@ -34,6 +34,15 @@ def test_a_factory_by_module_path_and_by_file() -> None:
     assert pursuit.name == "pure-pursuit" and pursuit.lookahead_m == 2.0
 
 
+def test_a_module_that_fails_on_import_is_one_error(tmp_path, monkeypatch) -> None:
+    from testbed.errors import ControllerFileError
+
+    (tmp_path / "broken_mod_xyz.py").write_text("raise RuntimeError('no gpu')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ControllerFileError, match="failed to load .RuntimeError: no gpu"):
+        load_controller("broken_mod_xyz:make")
+
+
 @pytest.mark.parametrize(("text", "factory"), [
     ("a.b:make", True), ("examples/x.py:make", True), ("models/c.json", False),
     ("guided:models/c.json", False), ("apf", False), ("a:b:c", False), ("x.py:1st", False),

@@ -68,6 +68,9 @@ def _module(name: str, text: str) -> Any:  # noqa: ANN401
             return importlib.import_module(name)
         except ImportError as exc:
             raise ControllerFileError(f"{text}: cannot import {name!r} ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 (a user's module: any error is theirs)
+            raise ControllerFileError(f"{text}: {name} failed to load "
+                                      f"({type(exc).__name__}: {exc})") from None
     path = Path(name).resolve()
     if not path.is_file():
         raise ControllerFileError(f"{text}: no such Python file {name!r}")
