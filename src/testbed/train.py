@@ -80,9 +80,11 @@ def _parser() -> ArgParser:
     p.add_argument("--run-guidance", action="append", default=[], metavar="NAME=VALUE",
                    help="change how the controller file a guided run writes steers "
                         "(repeatable; lookahead_m, lookahead_clearance_m, heed_below_plan_m, "
-                        "lookahead_on_plan); by default it steers as trained, with the two "
-                        "run-time rules heed_below_plan_m=0.05 and lookahead_on_plan=true "
-                        "where the training left them off (testbed.training.steering)")
+                        "heed_within_m, lookahead_on_plan, rigid, share_avoidance); by "
+                        "default it steers as trained, with the run-time rules "
+                        "heed_below_plan_m=0.05, lookahead_on_plan=true, rigid=true and "
+                        "share_avoidance=true where the training left them off "
+                        "(testbed.training.steering)")
     p.add_argument("--world", choices=("known", "orbital"), default="known",
                    help="known: the generated maps as they are; orbital: each with the "
                         "benchmark's orbital rock field on its truth (the rocks under 1.5 m "

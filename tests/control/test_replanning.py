@@ -126,7 +126,7 @@ def test_a_team_that_re_plans_gets_round_a_rock_its_map_lacked(hidden_rock) -> N
     what its robots sensed, it goes round, and metrics.json records the link and re-plans."""
     assert hidden_rock.tmap.obstacles.any() and not hidden_rock.prior_tmap.obstacles.any()
     blind = episode_metrics(run_episode(hidden_rock, _guided(None), "kinematic"), hidden_rock)
-    assert not blind.success and blind.link is None
+    assert not blind.success and "replans" not in (blind.link or {})  # it never re-plans
     result = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
     m = episode_metrics(result, hidden_rock)
     assert m.success, m.end_note()

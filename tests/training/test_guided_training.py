@@ -55,7 +55,8 @@ def test_guided_training_writes_a_guided_controller(guided_run: Path) -> None:
     assert tr["mode"] == "guided" and tr["maps"] == [20000, 20001, 20002, 20003]
     # trained without the run-time rules, and its file steers with them
     assert tr["guidance"] == Guidance().to_dict()
-    steers = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
+    steers = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True, rigid=True,
+                      share_avoidance=True)
     assert doc["guidance"] == tr["run_guidance"] == steers.to_dict()
     ctrl, _ = load_controller(str(guided_run / "controller.json"))
     assert isinstance(ctrl, GuidedController) and ctrl.guidance == steers
@@ -147,7 +148,8 @@ def test_the_guidance_option_trains_with_it_and_records_it(guided_run: Path,
     assert _guided(out, 3, "--guidance", "lookahead_clearance_m=3",
                    "--guidance", "lookahead-m=2.5") == 0
     want = {**Guidance().to_dict(), "lookahead_clearance_m": 3.0, "lookahead_m": 2.5}
-    steers = {**want, "heed_below_plan_m": 0.05, "lookahead_on_plan": True}
+    steers = {**want, "heed_below_plan_m": 0.05, "lookahead_on_plan": True, "rigid": True,
+              "share_avoidance": True}
     doc = json.loads((out / "controller.json").read_text())
     assert doc["training"]["guidance"] == want and doc["guidance"] == steers
     assert json.loads((out / "run.json").read_text())["settings"]["guidance"] == want
@@ -190,7 +192,7 @@ def test_the_run_guidance_changes_the_file_not_the_training(guided_run: Path,
     doc = json.loads((out / "controller.json").read_text())
     default = json.loads((guided_run / "controller.json").read_text())
     assert doc["genome"] == default["genome"] and doc["fitness"] == default["fitness"]
-    want = Guidance(lookahead_m=3.0, lookahead_on_plan=True)
+    want = Guidance(lookahead_m=3.0, lookahead_on_plan=True, rigid=True, share_avoidance=True)
     assert doc["guidance"] == doc["training"]["run_guidance"] == want.to_dict()
     assert doc["training"]["guidance"] == Guidance().to_dict()
     for stage in ("stage-1", "stage-2"):  # a stage's best file steers as the run's does
@@ -202,12 +204,19 @@ def test_the_run_time_rules_go_on_only_where_the_training_left_them_off() -> Non
     from testbed.training.steering import RUN_RULES, STEERING, run_guidance
 
     assert run_guidance(Guidance()) == Guidance(**RUN_RULES)
-    assert RUN_RULES == {"heed_below_plan_m": 0.05, "lookahead_on_plan": True}
+    assert RUN_RULES == {"heed_below_plan_m": 0.05, "lookahead_on_plan": True, "rigid": True,
+                         "share_avoidance": True}
     trained = Guidance(heed_below_plan_m=0.2, margin_m=0.3)  # a rule the training set stays
     assert run_guidance(trained) == Guidance(heed_below_plan_m=0.2, margin_m=0.3,
-                                             lookahead_on_plan=True)
-    off = run_guidance(Guidance(), ["heed_below_plan_m=none", "lookahead_on_plan=0"])
+                                             lookahead_on_plan=True, rigid=True,
+                                             share_avoidance=True)
+    off = run_guidance(Guidance(), ["heed_below_plan_m=none", "lookahead_on_plan=0",
+                                    "rigid=0"])  # the shared pushes go with rigid steering
     assert off == Guidance()
+    assert run_guidance(Guidance(), ["share_avoidance=false"]) == Guidance(
+        heed_below_plan_m=0.05, lookahead_on_plan=True, rigid=True)
+    with pytest.raises(SettingError, match="'share_avoidance' needs 'rigid'"):
+        run_guidance(Guidance(), ["rigid=false", "share_avoidance=true"])
     assert run_guidance(trained, ["lookahead-m=2.5"]).lookahead_m == 2.5
     assert set(STEERING) < {f for f in Guidance().to_dict()}
     for bad, message in ((["spacing_m=0.5"], "NAME one of lookahead_m"),
@@ -245,7 +254,7 @@ def test_training_drives_the_guidance_rules_as_its_controller_file_does(
 
     out = tmp_path / "rules"
     assert _guided(out, 2, "--guidance", "heed_below_plan_m=0.05",
-                   "--guidance", "lookahead_on_plan=true") == 0
+                   "--guidance", "lookahead_on_plan=true", "--run-guidance", "rigid=false") == 0
     doc = json.loads((out / "controller.json").read_text())
     run = json.loads((out / "run.json").read_text())["settings"]
     want = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
@@ -267,6 +276,40 @@ def test_training_drives_the_guidance_rules_as_its_controller_file_does(
         assert any(a.robot_pos.shape != c.robot_pos.shape
                    or not np.allclose(a.robot_pos, c.robot_pos)
                    for a, c in zip(trained, plain, strict=True)), change
+
+
+def test_a_rigid_training_drives_as_its_controller_file_does(tmp_path: Path) -> None:
+    """Trained with rigid steering and shared pushes (`testbed.control.rigid`), the training
+    episodes are step for step those of its file, which records both; the robot-level
+    steering of the same file drives otherwise."""
+    from dataclasses import replace
+
+    from testbed.episodes.runner import run_episodes
+    from testbed.training.run import GUIDES_FILE
+
+    out = tmp_path / "rigid"
+    assert _guided(out, 2, "--guidance", "rigid=true", "--guidance", "share_avoidance=1") == 0
+    doc = json.loads((out / "controller.json").read_text())
+    run = json.loads((out / "run.json").read_text())["settings"]
+    assert run["guidance"]["rigid"] and run["guidance"]["share_avoidance"]
+    guidance = Guidance.from_dict(run["guidance"])
+    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic", guidance=guidance,
+                            guides=str(out / GUIDES_FILE), map_cap=run["map_cap"],
+                            penalties=Penalties.recorded(run["penalties"]))
+    worlds, trained = obj.episodes(np.array(doc["genome"]))
+    ctrl = load_controller(str(out / "controller.json"))[0]
+    assert ctrl.guidance.rigid and ctrl.guidance.share_avoidance
+    steered = replace(ctrl, guidance=guidance)  # as trained (the file adds the other rules)
+    loaded = run_episodes(worlds, steered, "kinematic", stall=obj.stall)
+    for a, b in zip(trained, loaded, strict=True):
+        assert a.reason == b.reason
+        np.testing.assert_array_equal(a.robot_pos, b.robot_pos)
+        assert b.link is not None and b.link["carries"] == "FIS2 pushes"
+    own = run_episodes(worlds, replace(steered, guidance=replace(
+        guidance, rigid=False, share_avoidance=False)), "kinematic", stall=obj.stall)
+    assert any(a.robot_pos.shape != c.robot_pos.shape
+               or not np.allclose(a.robot_pos, c.robot_pos)
+               for a, c in zip(trained, own, strict=True))
 
 
 def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN001

@@ -41,7 +41,9 @@ from testbed.planning.guide import Guidance, guide_plan, guide_points
 from testbed.terrain.clearance import ClearanceField
 
 if TYPE_CHECKING:
+    from testbed.control.knowledge import Link
     from testbed.control.replanning import Replanning, ReplanningGFS
+    from testbed.control.rigid import RigidGFS
     from testbed.sim.world import World
     from testbed.terrain.traversability import TraversabilityMap
 
@@ -112,6 +114,12 @@ class RobotPaths:
                                 for i, tree in enumerate(self._trees)])
 
 
+def within(obs: Observation, heed_within_m: float | None) -> np.ndarray | bool:
+    """(B, N) whether each robot's obstacle is nearer than ``heed_within_m`` (True without
+    one)."""
+    return True if heed_within_m is None else obs.obstacle_distance < heed_within_m
+
+
 def heeding(paths: RobotPaths, world: World, planned: bool) -> RobotPaths:
     """The paths with the clearance that ``heed_below_plan_m`` reads: its samples' on the map
     the team knows (the prior, `testbed.sim.world.World.prior_tmap`: the same map the plan
@@ -146,6 +154,8 @@ class GuidedGFS:
             ``clearance``); None: every obstacle.
         lookahead_on_plan: Measure the look-ahead (and the window of a robot's place)
             along the plan (`RobotPaths.plan_along`), not along each robot's own path.
+        heed_within_m: FIS2 heeds only an obstacle nearer than this, in [m]; None: no such
+            bound.
     """
 
     gfs: GFSController
@@ -155,6 +165,7 @@ class GuidedGFS:
     relocate_m: float = 3.0
     heed_below_plan_m: float | None = None
     lookahead_on_plan: bool = False
+    heed_within_m: float | None = None
     name: str = "gfs-guided"
     _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
     _clear: np.ndarray = field(init=False, repr=False)  # (E, M, N) the samples' clearance
@@ -170,7 +181,8 @@ class GuidedGFS:
         return cls(gfs, paths, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
                    heed_below_plan_m=guidance.heed_below_plan_m,
-                   lookahead_on_plan=guidance.lookahead_on_plan)
+                   lookahead_on_plan=guidance.lookahead_on_plan,
+                   heed_within_m=guidance.heed_within_m)
 
     def __post_init__(self) -> None:
         n = max((p.points.shape[1] for p in self.paths), default=0)
@@ -200,6 +212,12 @@ class GuidedGFS:
         put(self, "_clear", clear)
         put(self, "_last", np.array([len(p.along) - 1 for p in self.paths], dtype=np.intp))
         put(self, "_span", span)
+
+    def follow_on(self, old: GuidedGFS, changed: Sequence[int]) -> None:
+        """Take an earlier steering's places (a re-planning team's new plans): the episodes
+        in ``changed`` start their new plans from the start."""
+        self._place[:] = old._place
+        self._place[list(changed)] = 0
 
     def _window(self, e: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The ``_span`` samples from each robot's place on: along (R, N, K) and points
@@ -271,13 +289,26 @@ class GuidedGFS:
         """(B, N) whether each robot's FIS2 heeds its obstacle: on the way in, only one
         nearer than its target; before, with ``heed_below_plan_m``, only one nearer than its
         path keeps at its place (`_look` has just set it) by more than that."""
-        heed = ~at_end | (obs.obstacle_distance <= dist)
+        heed = (~at_end | (obs.obstacle_distance <= dist)) & within(obs, self.heed_within_m)
         if self.heed_below_plan_m is None:
             return heed
         e = np.asarray(obs.episode, dtype=np.intp)
         n = obs.position.shape[1]
         keeps = self._clear[e[:, None], self._place[e], np.arange(n)[None, :]]
         return heed & (at_end | (obs.obstacle_distance < keeps - self.heed_below_plan_m))
+
+
+def steer(gfs: GFSController, paths: Sequence[RobotPaths], guidance: Guidance,
+          worlds: Sequence[World], link: Link | None = None) -> GuidedGFS | RigidGFS:
+    """The steering a `Guidance` asks for on these paths (one per world): each robot to its
+    own look-ahead point (`GuidedGFS`), or with ``rigid`` every robot along its vertex of
+    the object's motion (`testbed.control.rigid.RigidGFS`; ``link`` carries the shared
+    pushes of ``share_avoidance``)."""
+    if guidance.rigid:
+        from testbed.control.rigid import RigidGFS
+
+        return RigidGFS.steered(gfs, paths, worlds, guidance, link)
+    return GuidedGFS.steered(gfs, paths, guidance)
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +327,7 @@ class GuidedController:
     name: str = "gfs-guided"
     replanning: Replanning | None = None
 
-    def bind(self, worlds: Sequence[World]) -> GuidedGFS | ReplanningGFS:
+    def bind(self, worlds: Sequence[World]) -> GuidedGFS | RigidGFS | ReplanningGFS:
         """The controller for a batch of episodes, one per world, each on its world's plan
         (with ``replanning``, one that re-plans as its robots learn the ground)."""
         g = self.guidance
@@ -308,7 +339,7 @@ class GuidedController:
         if g.heed_below_plan_m is not None:
             paths = [heeding(p, w, guide_plan(w, g) is not None)
                      for p, w in zip(paths, worlds, strict=True)]
-        return GuidedGFS.steered(self.gfs, paths, g)
+        return steer(self.gfs, paths, g, worlds)
 
     def __call__(self, obs: Observation) -> np.ndarray:
         """Not callable before `bind` (the episode runner binds it)."""

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths
+from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths, steer
 from testbed.control.knowledge import Link, TeamKnowledge, disc_cells
 from testbed.control.sensing import Observation
 from testbed.planning.guide import Guidance, guide_plan
@@ -51,6 +51,7 @@ from testbed.terrain.elevation import ElevationMap
 
 if TYPE_CHECKING:
     from testbed.control.gfs import GFSController
+    from testbed.control.rigid import RigidGFS
     from testbed.sim.world import World
 
 
@@ -157,13 +158,16 @@ class ReplanningGFS:
             team.paths = paths.with_clearance(team.knowledge.shared_map())
         return team.paths
 
-    def _steer(self) -> GuidedGFS:
-        return GuidedGFS.steered(self.gfs, [self._paths(t) for t in self.teams], self.guidance)
+    def _steer(self) -> GuidedGFS | RigidGFS:
+        return steer(self.gfs, [self._paths(t) for t in self.teams], self.guidance,
+                     [t.world for t in self.teams], self.rules.link)
 
     def link_record(self, e: int) -> dict:
         """What episode e's link carried and how its team re-planned (for metrics.json)."""
         t = self.teams[e]
-        return {**t.knowledge.link.to_dict(), "messages": t.knowledge.messages,
+        shared = getattr(self.inner, "link_record", None)  # the shared pushes' broadcast
+        extra = {} if shared is None else {"pushes": shared(e)}
+        return {**extra, **t.knowledge.link.to_dict(), "messages": t.knowledge.messages,
                 "resends": t.knowledge.resends, "replans": t.replans, "stalls": t.stalls,
                 "events": [f"{s:.1f} s: {what}" for s, what in t.log]}
 
@@ -179,8 +183,7 @@ class ReplanningGFS:
         if changed:
             old = self.inner
             self.inner = self._steer()
-            self.inner._place[:] = old._place  # the others keep their places
-            self.inner._place[changed] = 0  # a new plan starts where its team is
+            self.inner.follow_on(old, changed)  # a new plan starts where its team is
         return self.inner(obs)
 
     def _update(self, team: _Team, k: int, t: float, positions: np.ndarray) -> bool:

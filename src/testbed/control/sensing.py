@@ -61,6 +61,10 @@ class Observation:
         true_distance: (B, N) the distance to the nearest point of the obstacle region
             whatever the sensing range, in [m]: the collision rule's (`Sensor` always sets
             it; the very array ``obstacle_distance`` is where the range is unlimited).
+        yaw: (B, N) the robot's own yaw in [rad], from its attitude sensor: a welded robot
+            turns with the object, so it is the object's yaw (the heading of the object
+            frame's x axis in the plane); `Sensor` always sets it, None where an
+            observation is built without it.
     """
 
     position: np.ndarray
@@ -77,6 +81,7 @@ class Observation:
     time_s: np.ndarray
     target_error: np.ndarray | None = None
     true_distance: np.ndarray | None = None
+    yaw: np.ndarray | None = None
 
     def subset(self, rows: np.ndarray) -> Observation:
         """The observation of some episodes only (rows of the batch)."""
@@ -94,6 +99,13 @@ def relative_angle(heading: np.ndarray, vec: np.ndarray) -> np.ndarray:
     map without obstacles, a robot exactly on its target)."""
     x, y = vec[..., 0], vec[..., 1]
     return np.where((x == 0.0) & (y == 0.0), 0.0, wrap_angle(np.arctan2(y, x) - heading))
+
+
+def yaw_of(quat: np.ndarray) -> np.ndarray:
+    """(B,) the yaw of (B, 4) quaternions (w, x, y, z): the heading of the body's x axis
+    projected on the plane, in [rad]."""
+    w, x, y, z = np.moveaxis(np.asarray(quat, dtype=float), -1, 0)
+    return np.arctan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
 
 
 class Sensor:
@@ -151,6 +163,7 @@ class Sensor:
             episode=rows,
             time_s=np.full(rows.shape, float(time_s)),
             true_distance=true_dist,
+            yaw=np.repeat(yaw_of(state.box_quat[rows])[:, None], pos.shape[1], axis=1),
         )
 
     def _within_range(self, pos: np.ndarray, obs_pos: np.ndarray, dist: np.ndarray,

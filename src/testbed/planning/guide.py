@@ -47,10 +47,17 @@ class Guidance:
             already passes: one no nearer than the robot's own path keeps at its place, less
             s (`testbed.control.guided`), in [m]; None (the default): FIS2 heeds every
             obstacle. A trained file sets 0.05 (`testbed.training.steering`).
+        heed_within_m: With a number, a robot's FIS2 heeds only an obstacle nearer than
+            this, in [m] (the plan keeps the collision threshold plus ``margin_m`` where it
+            can, so farther obstacles need no push); None (the default): no such bound.
         lookahead_on_plan: Measure the look-ahead along the plan (the farthest-travelling
             robot's distance, the same for every robot), so that where the team turns every
             robot aims at its vertex of the same future pose; False (the default): along
             each robot's own path. A trained file sets it (`testbed.training.steering`).
+        rigid: Every robot drives its own vertex of one rigid motion of the object, FIS1
+            steering the object to its look-ahead pose on the plan, FIS2 each robot's own
+            obstacle (`testbed.control.rigid`); False (the default): every robot steers its
+            FIS1 to its own look-ahead point (`testbed.control.guided`).
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
         tilt_margin_deg: The plan keeps the object's static tilt below the scenario's
@@ -65,28 +72,34 @@ class Guidance:
     lookahead_m: float = 4.0
     lookahead_clearance_m: float = 0.0
     heed_below_plan_m: float | None = None
+    heed_within_m: float | None = None
     lookahead_on_plan: bool = False
+    rigid: bool = False
+    share_avoidance: bool = False
     spacing_m: float = 1.0
     headings: int = 32
     tilt_margin_deg: float | None = 0.5
     tilt_weight: float = 10.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.lookahead_on_plan, bool):
-            raise ValueError(f"guidance 'lookahead_on_plan' must be true or false, got "
-                             f"{self.lookahead_on_plan!r}")
+        flags = ("lookahead_on_plan", "rigid", "share_avoidance")  # yes or no
+        for flag in flags:
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"guidance {flag!r} must be true or false, got "
+                                 f"{getattr(self, flag)!r}")
+        optional = ("heed_below_plan_m", "heed_within_m", "tilt_margin_deg")
         for f in fields(self):
-            if f.name == "lookahead_on_plan" or (f.name in ("heed_below_plan_m",
-                                                            "tilt_margin_deg")
-                                                 and getattr(self, f.name) is None):
+            if f.name in flags or (f.name in optional and getattr(self, f.name) is None):
                 continue
             value = finite_number(getattr(self, f.name))
             zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m",
-                              "heed_below_plan_m", "tilt_weight")
+                              "heed_below_plan_m", "heed_within_m", "tilt_weight")
             if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "
                                  f"{getattr(self, f.name)!r}")
+        if self.share_avoidance and not self.rigid:
+            raise ValueError("guidance 'share_avoidance' needs 'rigid': true")
         if not float(self.headings).is_integer() or self.headings < 4:
             raise ValueError(f"guidance 'headings' must be an integer >= 4, got "
                              f"{self.headings!r}")

@@ -151,7 +151,7 @@ def _row(name: str, world: World, metrics: Any, plan: Plan | None, wall_s: float
             "ratio_to_planner": ratio if metrics.success else math.nan,
             "energy_j": metrics.energy_j, "energy_per_m_j": metrics.energy_per_m_j,
             "internal_force_p95_n": metrics.internal_force_p95_n, "time_s": metrics.time_s,
-            "wall_s": wall_s, "replans": None if metrics.link is None else metrics.link["replans"]}
+            "wall_s": wall_s, "replans": (metrics.link or {}).get("replans")}
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ import numpy as np
 from testbed._io import atomic_write_bytes
 from testbed.control.genome import Universes
 from testbed.control.gfs import GFSController
-from testbed.control.guided import SPACING_M, GuidedGFS, RobotPaths, heeding
+from testbed.control.guided import SPACING_M, RobotPaths, heeding, steer
 from testbed.episodes.metrics import path_lengths
 from testbed.episodes.result import EpisodeResult, StallRule
 from testbed.episodes.runner import run_episodes
@@ -293,8 +293,7 @@ class TrainingObjective:
                 gd = self.guidance
                 paths = self._paths() if gd.heed_below_plan_m is None else \
                     _heeding(self.guides, self.scenarios, worlds)  # type: ignore[arg-type]
-                ctrl = GuidedGFS.steered(ctrl, [paths[j] for _ in range(n_g) for j in group],
-                                         gd)
+                ctrl = steer(ctrl, [paths[j] for _ in range(n_g) for j in group], gd, batch)
             done = run_episodes(batch, ctrl, self.physics, stall=self.stall,
                                 energy=bool(self.penalties.energy_per_kj))
             for i, result in enumerate(done):

@@ -1,15 +1,21 @@
 """A guided run's guidance: what its training episodes steer with, and what its file steers with.
 
 The two can differ in the steering rules only. A guided run trains with ``--guidance`` (by
-default `Guidance()`: FIS2 heeds every obstacle, each robot's look-ahead along its own path),
-and the controller file it writes steers as trained, with the two run-time rules of
+default `Guidance()`: FIS2 heeds every obstacle, each robot's look-ahead along its own
+path), and the controller file it writes steers as trained, with the run-time rules of
 `RUN_RULES` switched on where the training left them off, then with any ``--run-guidance``
-changes. Trained without the rules and run with them, each of four genomes (three training
+changes: FIS2 heeding only obstacles nearer than the robot's path keeps
+(``heed_below_plan_m``), the look-ahead along the plan, and rigid steering with shared
+pushes (`testbed.control.rigid`: the GFS that drove each robot to its own look-ahead point
+drives the object to its look-ahead pose, and every robot its vertex of that motion).
+Trained without the first two rules and run with them, each of four genomes (three training
 seeds and the shipped one) reached more of 340 maps than run as trained (334-335 against
 327-333), and the one seed trained with them collided on a benchmark map that the shipped
 genome run with them reaches (BENCHMARKS.md, "Training seeds, trained without the two rules
 and run with them"). The plan's settings (margin, lattice) stay the training's: its episodes
-drove those plans.
+drove those plans. Rigid steering changes how the robots' commands combine, not what FIS1
+and FIS2 map: the shipped genome, trained steering each robot to its own point, delivers as
+often with it at a ninth of the energy (BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -22,11 +28,15 @@ from testbed.planning.guide import Guidance
 from testbed.training.fitness import name_values
 
 # the run-time rules a guided run's controller file switches on where its training left them off
-RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": True}
+RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": True,
+                             "rigid": True, "share_avoidance": True}
 # the settings that only steer the robots; the others shape the plan itself
-STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "lookahead_on_plan")
-_FLAGS = ("lookahead_on_plan",)  # yes-or-no settings: NAME=true|false (or 1|0)
-_OPTIONAL = ("heed_below_plan_m", "tilt_margin_deg")  # settings that NAME=none switches off
+STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "heed_within_m",
+            "lookahead_on_plan", "rigid", "share_avoidance")
+# yes-or-no settings: NAME=true|false (or 1|0)
+_FLAGS = ("lookahead_on_plan", "rigid", "share_avoidance")
+# settings that NAME=none switches off
+_OPTIONAL = ("heed_below_plan_m", "heed_within_m", "tilt_margin_deg")
 
 
 def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
@@ -73,7 +83,10 @@ def run_guidance(trained: Guidance, items: tuple[str, ...] | list[str] = ()) -> 
     """
     default = Guidance()
     rules = {k: v for k, v in RUN_RULES.items() if getattr(trained, k) == getattr(default, k)}
-    values = {**rules, **_values("run-guidance", items, list(STEERING))}
+    asked = _values("run-guidance", items, list(STEERING))
+    if asked.get("rigid") is False and "share_avoidance" not in asked:
+        rules.pop("share_avoidance", None)  # shared pushes come with rigid steering only
+    values = {**rules, **asked}
     try:
         return replace(trained, **values)  # checked as a new Guidance is
     except ValueError as exc:

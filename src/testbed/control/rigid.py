@@ -1,0 +1,317 @@
+"""Rigid steering: every robot drives its own vertex of one rigid motion of the object on its plan.
+
+The guided GFS (`testbed.control.guided.GuidedGFS`) steers each robot's FIS1 to a look-ahead
+point of its own path; four robots each pulling their own way through a rigid object push
+against each other (the internal force, `testbed.sim.internal`) and spend energy doing it.
+Here each robot instead works out the object's motion, from its own state only:
+
+* the object's pose, from its own position, its own yaw (a welded robot turns with the object:
+  its attitude sensor gives the object's yaw) and where it sits on the object (its offset, a
+  constant of the team's layout): ``c = p_i - R(yaw) o_i``;
+* the object's place on the plan (the plan pose nearest that pose, looking ahead a window
+  from where it was, as `GuidedGFS` does for a robot on its path) and its look-ahead pose,
+  ``lookahead_m`` further along the plan;
+* FIS1 on the object: the distance from the object's pose to that look-ahead pose and the
+  angle from the object's direction of travel (from its own successive estimates of the
+  pose) give the object's speed and correction angle, hence its velocity ``v``; on the way
+  in (the look-ahead pose is the goal's) the object heads straight for the goal at FIS1's
+  speed, at least ``ARRIVE_MPS`` (a genome's FIS1 may give no speed near its target) and at
+  most ``ARRIVE_GAIN`` times its distance, so that it arrives and stops there;
+* the yaw rate ``w`` that turns the object to the look-ahead pose's yaw as it arrives there
+  (at least ``MIN_TURN_MPS`` of travel's worth, at most ``MAX_YAW_RATE``);
+* its own command: its vertex's velocity in that rigid motion, ``v + w x R(yaw) o_i``, plus
+  its own FIS2 term for its nearest obstacle (with the guided GFS's heed rules).
+
+Every robot computes the same pose from its own state (the object is rigid), so all compute
+the same ``v`` and ``w``: the commands are one rigid motion, and only the FIS2 terms (each
+robot's own obstacle) differ. No message passes. After the plan's end, the look-ahead pose is
+the goal's (the pose that best fits the robots' targets).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from testbed.control.gfs import GFSController, _sign
+from testbed.control.guided import _WINDOW_M, RobotPaths, within
+from testbed.control.knowledge import Link
+from testbed.control.sensing import HEADING_MIN_SPEED, Observation, relative_angle, wrap_angle
+from testbed.control.sharing import PushBroadcast, rigid_part
+from testbed.planning.guide import Guidance
+
+if TYPE_CHECKING:
+    from testbed.sim.world import World
+
+MIN_TURN_MPS = 0.2  # the yaw rate turns at least as if the object moved this fast [m/s]
+MIN_TURN_M = 1.0  # ... and as if its look-ahead pose were at least this far [m]
+MAX_YAW_RATE = 0.5  # the object's commanded yaw rate is capped at this [rad/s]
+ARRIVE_GAIN = 1.0  # on the way in the object heads for the goal at most this x distance [1/s]
+ARRIVE_MPS = 0.2  # ... and at least this fast where that allows (FIS1 may stop short) [m/s]
+
+
+def plan_poses(points: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(M, 3) the object's poses (x, y, yaw) whose robots are (M, N, 2) points, each the
+    least-squares rigid fit of the (N, 2) offsets (the 2-D Kabsch solution)."""
+    o = np.asarray(offsets, dtype=float)
+    om = o.mean(axis=0)
+    pm = points.mean(axis=1)
+    oc, pc = o - om, points - pm[:, None]
+    yaw = np.arctan2((oc[:, 0] * pc[..., 1] - oc[:, 1] * pc[..., 0]).sum(axis=1),
+                     (oc[None] * pc).sum(axis=(1, 2)))
+    c, s = np.cos(yaw), np.sin(yaw)
+    centre = pm - np.column_stack([c * om[0] - s * om[1], s * om[0] + c * om[1]])
+    return np.column_stack([centre, yaw])
+
+
+def _rotate(yaw: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(..., 2) body-frame vectors xy (..., 2) turned by yaw (...)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class RigidGFS:
+    """A guided GFS whose robots drive their vertices of one rigid motion of the object.
+
+    Attributes:
+        gfs: The fuzzy controller (FIS1 on the object's look-ahead, FIS2 on each robot's
+            obstacle).
+        paths: One plan's robot paths per episode (row ``obs.episode``).
+        offsets: Per episode, (N, 2) the robots' places on the object, in its frame [m].
+        lookahead_m: How far ahead along the plan the object's look-ahead pose is, in [m]
+            (of the farthest-travelling robot's path, `RobotPaths.plan_along`).
+        lookahead_clearance_m: As `GuidedGFS`'s: nearer than this to its sensed obstacle, a
+            robot's look-ahead is ``lookahead_m * d_o / lookahead_clearance_m`` (its own
+            sensing: the robots then aim at nearer poses, not quite one motion), in [m];
+            0: always ``lookahead_m``.
+        relocate_m: Farther than this from the plan, the object's place is sought on the
+            whole plan, in [m].
+        heed_below_plan_m: As `GuidedGFS`'s: FIS2 heeds only an obstacle nearer than the
+            robot's own path keeps at the object's place by more than this, in [m].
+        heed_within_m: FIS2 heeds only an obstacle nearer than this, in [m]; None: no such
+            bound.
+        broadcast: With one, the robots share their FIS2 pushes and each adds the rigid
+            part of the team's (`testbed.control.sharing`), not its own push.
+        control_dt_s: The control period, in [s] (the broadcast counts steps by it).
+    """
+
+    gfs: GFSController
+    paths: Sequence[RobotPaths]
+    offsets: Sequence[np.ndarray]
+    lookahead_m: float = 4.0
+    lookahead_clearance_m: float = 0.0
+    relocate_m: float = 3.0
+    heed_below_plan_m: float | None = None
+    heed_within_m: float | None = None
+    broadcast: PushBroadcast | None = None
+    control_dt_s: float = 0.1
+    name: str = "gfs-guided"
+    _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
+    _memory: dict = field(init=False, repr=False)  # each robot's last pose, time, heading
+
+    @classmethod
+    def steered(cls, gfs: GFSController, paths: Sequence[RobotPaths], worlds: Sequence[World],
+                guidance: Guidance, link: Link | None = None) -> RigidGFS:
+        """The GFS on these paths (one per world), steering as a `Guidance` says; with
+        ``share_avoidance``, the pushes go over ``link`` (default: `Link`'s defaults)."""
+        offsets = [w.layout.offsets for w in worlds]
+        broadcast = None
+        if guidance.share_avoidance:
+            broadcast = PushBroadcast([link or Link()] * len(worlds),
+                                      [w.scenario.name for w in worlds],
+                                      max((len(o) for o in offsets), default=0))
+        dt = worlds[0].scenario.simulation.control_dt_s if worlds else 0.1
+        return cls(gfs, paths, offsets, lookahead_m=guidance.lookahead_m,
+                   lookahead_clearance_m=guidance.lookahead_clearance_m,
+                   heed_below_plan_m=guidance.heed_below_plan_m,
+                   heed_within_m=guidance.heed_within_m, broadcast=broadcast,
+                   control_dt_s=dt)
+
+    @property
+    def link_record(self):  # noqa: ANN201 (a callable, or None: the runner asks for it)
+        """What each episode's broadcast carried (``link_record(e)``), or None without one."""
+        return None if self.broadcast is None else self.broadcast.record
+
+    def __post_init__(self) -> None:
+        if len(self.offsets) != len(self.paths):
+            raise ValueError(f"{len(self.paths)} paths but {len(self.offsets)} layouts")
+        if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
+            raise ValueError("heed_below_plan_m needs the paths' clearance "
+                             "(RobotPaths.with_clearance)")
+        e_n = len(self.paths)
+        n = max((p.points.shape[1] for p in self.paths), default=0)
+        m = max((len(p.along) for p in self.paths), default=1)
+        poses = np.zeros((e_n, m, 3))
+        along = np.full((e_n, m), np.inf)
+        points = np.zeros((e_n, m, n, 2))
+        clear = np.full((e_n, m, n), np.inf)
+        reach = max(_WINDOW_M, self.lookahead_m)
+        span = 1
+        for e, (p, o) in enumerate(zip(self.paths, self.offsets, strict=True)):
+            k = len(p.along)
+            poses[e, :k], poses[e, k:] = plan_poses(p.points, o), plan_poses(p.points[-1:], o)
+            a = p.plan_along()[:, 0]
+            along[e, :k] = a
+            points[e, :k], points[e, k:] = p.points, p.points[-1]
+            if p.clearance is not None:
+                clear[e, :k], clear[e, k:] = p.clearance, p.clearance[-1]
+            ends = np.searchsorted(a, a + reach, side="right")
+            span = max(span, int((ends - np.arange(k)).max()) + 1)
+        # a pose's distance counts a turn as the arc of the farthest robot from the centre
+        arm = max((float(np.hypot(*(np.asarray(o) - np.asarray(o).mean(axis=0)).T).max())
+                   for o in self.offsets), default=0.0)
+        put = object.__setattr__
+        put(self, "_place", np.zeros((e_n, n), dtype=np.intp))
+        put(self, "_poses", poses)
+        put(self, "_along", along)
+        put(self, "_points", points)
+        put(self, "_clear", clear)
+        put(self, "_offsets", np.stack([np.asarray(o, dtype=float) for o in self.offsets])
+            if e_n else np.zeros((0, n, 2)))
+        put(self, "_last", np.array([len(p.along) - 1 for p in self.paths], dtype=np.intp))
+        put(self, "_span", span)
+        put(self, "_arm", arm)
+        put(self, "_memory", {"pose": np.full((e_n, n, 2), np.nan),
+                              "time": np.full((e_n, n), np.nan),
+                              "heading": np.full((e_n, n), np.nan)})
+
+    def follow_on(self, old: RigidGFS, changed: Sequence[int]) -> None:
+        """Take an earlier steering's places and memory (a re-planning team's new plans):
+        the episodes in ``changed`` start their new plans from the start."""
+        self._place[:] = old._place
+        self._place[list(changed)] = 0
+        for key, value in old._memory.items():
+            self._memory[key][:] = value
+        if self.broadcast is not None and old.broadcast is not None:
+            object.__setattr__(self, "broadcast", old.broadcast)  # the messages in flight
+
+    def object_pose(self, obs: Observation) -> np.ndarray:
+        """(B, N, 3) the object's pose as each robot works it out from its own position and
+        yaw and its offset."""
+        if obs.yaw is None:
+            raise ValueError("rigid steering needs each robot's yaw (Observation.yaw)")
+        e = np.asarray(obs.episode, dtype=np.intp)
+        centre = obs.position - _rotate(obs.yaw, self._offsets[e])
+        return np.concatenate([centre, obs.yaw[..., None]], axis=-1)
+
+    def _locate(self, e: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """(R, N) each robot's place for the object: the plan pose nearest the object's pose
+        within ``_WINDOW_M`` along from its last place, or on the whole plan when that is
+        farther than ``relocate_m``."""
+        m = self._along.shape[1]
+        at = self._place[e]
+        idx = np.minimum(at[..., None] + np.arange(self._span),
+                         self._last[e][:, None, None])  # (R, N, K)
+        ee = e[:, None, None]
+        win = self._poses[ee, idx]  # (R, N, K, 3)
+        gap = self._gap(win, pose[..., None, :])
+        gap = np.where(self._along[ee, idx] <= self._along[ee, at[..., None]] + _WINDOW_M,
+                       gap, np.inf)
+        place = np.take_along_axis(idx, gap.argmin(axis=-1)[..., None], axis=-1)[..., 0]
+        r, i = np.nonzero(gap.min(axis=-1) > self.relocate_m)
+        if r.size:
+            whole = self._gap(self._poses[e[r]], pose[r, i, None, :])  # (L, M)
+            whole[np.arange(m)[None, :] > self._last[e[r], None]] = np.inf
+            place[r, i] = whole.argmin(axis=1)
+        self._place[e] = place
+        return place
+
+    def _gap(self, poses: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """How far poses are from a pose: the centre's distance plus the turn's arc."""
+        return (np.hypot(poses[..., 0] - pose[..., 0], poses[..., 1] - pose[..., 1])
+                + self._arm * np.abs(wrap_angle(poses[..., 2] - pose[..., 2])))
+
+    def __call__(self, obs: Observation) -> np.ndarray:
+        """(B, N, 2) commands: each robot's vertex of the object's motion plus its FIS2 term."""
+        e = np.asarray(obs.episode, dtype=np.intp)
+        b, n = obs.position.shape[:2]
+        pose = self.object_pose(obs)
+        place = self._locate(e, pose)
+        ee = e[:, None]
+        reach = self.lookahead_m
+        if self.lookahead_clearance_m > 0:
+            reach = self.lookahead_m * np.minimum(
+                obs.obstacle_distance / self.lookahead_clearance_m, 1.0)
+        goal = self._along[ee, place] + reach
+        ahead = (self._along[ee[..., None], np.minimum(
+            place[..., None] + np.arange(self._span), self._last[e][:, None, None])]
+            < goal[..., None]).sum(axis=-1)
+        k = np.minimum(place + ahead, self._last[e][:, None])
+        at_end = k == self._last[e][:, None]
+        look = self._poses[ee, k]  # (R, N, 3)
+        vec = look[..., :2] - pose[..., :2]
+        dist = np.hypot(vec[..., 0], vec[..., 1])
+        heading = self._heading(e, pose, obs.time_s, vec)
+        angle = relative_angle(heading, vec)
+        if obs.target_error is not None:  # a fault's sensing error (testbed.episodes.faults)
+            dist = np.maximum(dist + obs.target_error[..., 0], 0.0)
+            angle = wrap_angle(angle + obs.target_error[..., 1])
+        y1, y2 = self.gfs.fis_outputs(Observation(**{
+            **obs.__dict__, "target": look[..., :2], "target_distance": dist,
+            "target_angle": angle}))
+        v_t, beta_t = np.maximum(y1[:, 0], 0.0).reshape(b, n), y1[:, 1].reshape(b, n)
+        v_o, beta_o = np.maximum(y2[:, 0], 0.0).reshape(b, n), y2[:, 1].reshape(b, n)
+        dir_t = heading + _sign(angle) * beta_t
+        # on the way in: straight at the goal, slowing in proportion as it nears (a heading
+        # that turns by FIS1's correction would circle a point it cannot stop on)
+        dir_t = np.where(at_end, np.arctan2(vec[..., 1], vec[..., 0]), dir_t)
+        v_t = np.where(at_end, np.minimum(np.maximum(v_t, ARRIVE_MPS), ARRIVE_GAIN * dist), v_t)
+        travel = np.maximum(v_t, MIN_TURN_MPS) / np.maximum(dist, MIN_TURN_M)
+        rate = np.clip(wrap_angle(look[..., 2] - pose[..., 2]) * travel,
+                       -MAX_YAW_RATE, MAX_YAW_RATE)
+        arm = _rotate(obs.yaw, self._offsets[e])
+        own = self._points[ee, self._last[e][:, None], np.arange(n)[None, :]]
+        to_target = np.hypot(*(own - obs.position).transpose(2, 0, 1))
+        v_o = np.where(self._heed(e, obs, place, at_end, to_target), v_o, 0.0)
+        dir_o = obs.heading - _sign(obs.obstacle_angle) * beta_o
+        push = np.stack([v_o * np.cos(dir_o), v_o * np.sin(dir_o)], axis=-1)
+        if self.broadcast is not None:
+            push = self._shared(e, obs, push)
+        out = np.empty((b, n, 2))
+        out[..., 0] = v_t * np.cos(dir_t) - rate * arm[..., 1] + push[..., 0]
+        out[..., 1] = v_t * np.sin(dir_t) + rate * arm[..., 0] + push[..., 1]
+        return out
+
+    def _shared(self, e: np.ndarray, obs: Observation, push: np.ndarray) -> np.ndarray:
+        """(R, N, 2) each robot's part of the team's pushes: it sends its own, and drives its
+        own point's value of the rigid part of the latest delivered pushes, at the robots'
+        places as it works them out (its own yaw turning the layout)."""
+        steps = np.rint(obs.time_s / self.control_dt_s).astype(np.int64)
+        delivered = self.broadcast.step(e, steps, push)  # (R, N, 2), every robot alike
+        n = push.shape[1]
+        # robot j's view: every robot's place, (R, N_j, N_i, 2), from its own yaw
+        arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])
+        part = rigid_part(np.repeat(delivered[:, None], n, axis=1), arms)  # (R, N_j, N_i, 2)
+        return part[:, np.arange(n), np.arange(n)]
+
+    def _heading(self, e: np.ndarray, pose: np.ndarray, time_s: np.ndarray,
+                 vec: np.ndarray) -> np.ndarray:
+        """(R, N) the direction of the object's travel as each robot sees it: of its own two
+        last estimates of the object's centre while that moves faster than
+        `HEADING_MIN_SPEED`, else the last such (at first, towards the look-ahead pose)."""
+        mem = self._memory
+        last, then, held = mem["pose"][e], mem["time"][e], mem["heading"][e]
+        dt = time_s[:, None] - then
+        step = pose[..., :2] - last
+        speed = np.hypot(step[..., 0], step[..., 1]) / np.where(dt > 0, dt, np.inf)
+        moving = np.isfinite(speed) & (speed > HEADING_MIN_SPEED)
+        start = np.where(np.isnan(held), np.arctan2(vec[..., 1], vec[..., 0]), held)
+        heading = np.where(moving, np.arctan2(step[..., 1], step[..., 0]), start)
+        mem["pose"][e], mem["time"][e], mem["heading"][e] = pose[..., :2], time_s[:, None], heading
+        return heading
+
+    def _heed(self, e: np.ndarray, obs: Observation, place: np.ndarray, at_end: np.ndarray,
+              to_target: np.ndarray) -> np.ndarray:
+        """(R, N) whether each robot's FIS2 heeds its obstacle (`GuidedGFS._heed`'s rules:
+        on the way in, only one nearer than its target; before, with ``heed_below_plan_m``,
+        only one nearer than its path keeps at the object's place by more than that)."""
+        heed = (~at_end | (obs.obstacle_distance <= to_target)) & within(obs, self.heed_within_m)
+        if self.heed_below_plan_m is None:
+            return heed
+        n = obs.position.shape[1]
+        keeps = self._clear[e[:, None], place, np.arange(n)[None, :]]
+        return heed & (at_end | (obs.obstacle_distance < keeps - self.heed_below_plan_m))

@@ -1,0 +1,77 @@
+"""Shared avoidance: each robot broadcasts its FIS2 push, and every robot drives its rigid part.
+
+One robot that pushes away from its obstacle while the others keep their course moves the
+rigid object only by the least-squares rigid motion of all the robots' commands (the motion
+the object makes of them), and the rest of its push squeezes the object: energy spent on the
+internal force (`testbed.sim.internal`). With the pushes shared, every robot adds the rigid
+part of the team's pushes instead of its own: the same motion of the object, no squeeze.
+
+Each robot broadcasts its FIS2 push every control step over a modelled `Link`
+(`testbed.control.knowledge`): a message sent at step k reaches every robot at step
+k + ``delay_steps``, a lost one is sent again the next step (so it arrives later, at every
+robot at once). Every robot uses the latest delivered push of every robot, its own included
+(held back until its message is delivered), so all use the same pushes; each works out the
+others' places from its own pose estimate and the team's layout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from testbed.control.knowledge import Link
+
+
+def rigid_part(vectors: np.ndarray, arms: np.ndarray) -> np.ndarray:
+    """(..., N, 2) the least-squares rigid motion (translation and turn) of (..., N, 2)
+    planar vectors at (..., N, 2) points: its value at each point (the part of the vectors
+    that is one rigid motion; equal weights, the grasp matrix's G+ G)."""
+    r = arms - arms.mean(axis=-2, keepdims=True)
+    v = vectors.mean(axis=-2, keepdims=True)
+    turn = ((r[..., 0] * vectors[..., 1] - r[..., 1] * vectors[..., 0]).sum(axis=-1)
+            / np.maximum((r * r).sum(axis=(-2, -1)), 1e-12))[..., None]
+    return v + turn[..., None] * np.stack([-r[..., 1], r[..., 0]], axis=-1)
+
+
+class PushBroadcast:
+    """Every team's broadcast of its robots' pushes, one per episode.
+
+    Args:
+        links: Each episode's link.
+        names: Each episode's scenario name (it seeds the losses with the link's seed).
+        n: Robots per team.
+    """
+
+    def __init__(self, links: Sequence[Link], names: Sequence[str], n: int) -> None:
+        self.links = list(links)
+        self._rng = [np.random.default_rng([int(link.seed), *name.encode(), 2])
+                     for link, name in zip(self.links, names, strict=True)]
+        self._pending: list[list[tuple[int, int, np.ndarray]]] = [[] for _ in self.links]
+        self.latest = np.zeros((len(self.links), n, 2))  # the pushes delivered last
+        self.messages = np.zeros(len(self.links), dtype=np.int64)
+        self.resends = np.zeros(len(self.links), dtype=np.int64)
+
+    def step(self, episodes: np.ndarray, steps: np.ndarray, pushes: np.ndarray) -> np.ndarray:
+        """Control step ``steps[r]`` of episode ``episodes[r]``: every robot sends its push
+        ((R, N, 2)); the messages due arrive. Returns (R, N, 2) the latest delivered push of
+        every robot (0 before its first arrives)."""
+        for row, (e, k) in enumerate(zip(episodes.tolist(), steps.tolist(), strict=True)):
+            link, pending = self.links[e], self._pending[e]
+            for i, push in enumerate(pushes[row]):
+                delay = link.delay_steps
+                while link.loss > 0 and self._rng[e].random() < link.loss:
+                    delay += 1
+                    self.resends[e] += 1
+                pending.append((k + delay, i, push.copy()))
+            due = [m for m in pending if m[0] <= k]
+            self._pending[e] = [m for m in pending if m[0] > k]
+            for _, i, push in sorted(due, key=lambda m: m[0]):
+                self.latest[e, i] = push
+            self.messages[e] += len(due)
+        return self.latest[episodes].copy()
+
+    def record(self, e: int) -> dict:
+        """What episode e's broadcast carried (for metrics.json)."""
+        return {**self.links[e].to_dict(), "carries": "FIS2 pushes",
+                "messages": int(self.messages[e]), "resends": int(self.resends[e])}
