@@ -18,9 +18,10 @@ def test_the_rigid_part_is_the_pushes_less_their_internal_part() -> None:
     """Against the grasp matrix's split (`testbed.sim.internal`, G+ from a 3 x 3 solve): the
     rigid part is f - f_int, for any points and pushes."""
     rng = np.random.default_rng(5)
-    pts = rng.normal(size=(30, 5, 2)) * 3.0
-    f = rng.normal(size=(30, 5, 2))
-    np.testing.assert_allclose(rigid_part(f, pts), f - internal_part(f, pts), atol=1e-12)
+    for spread in (3.0, 0.05):  # a team metres across, and one a few centimetres across
+        pts = rng.normal(size=(30, 5, 2)) * spread
+        f = rng.normal(size=(30, 5, 2))
+        np.testing.assert_allclose(rigid_part(f, pts), f - internal_part(f, pts), atol=1e-9)
 
 
 def test_a_rigid_motion_is_its_own_rigid_part_and_a_squeeze_has_none() -> None:
@@ -46,11 +47,20 @@ def test_a_push_arrives_after_the_delay_and_a_lost_one_later_at_every_robot() ->
     np.testing.assert_array_equal(cast.step(e, np.array([3]), 3 * pushes), 2 * pushes)
     assert cast.record(0)["messages"] == 8 and cast.record(0)["resends"] == 0
     lossy = [PushBroadcast([Link(loss=0.5, seed=1)], ["a"], 4) for _ in range(2)]
-    got = [[c.step(e, np.array([k]), (k + 1) * pushes) for k in range(20)] for c in lossy]
+    steps = 200
+    got = [np.array([c.step(e, np.array([k]), (k + 1) * pushes)[0] for k in range(steps)])
+           for c in lossy]
     np.testing.assert_array_equal(got[0], got[1])  # seeded
-    assert lossy[0].record(0)["resends"] > 0
-    late = [k for k in range(1, 20) if not np.array_equal(got[0][k], k * pushes)]
-    assert late  # some pushes came late, and then the latest delivered stands
+    # a push sent at step j is (j + 1) x the robot's own: which step's each robot holds
+    held = np.where(pushes[0, :, 1] > 0, got[0][..., 1] / pushes[0, :, 1], 0.0) - 1
+    held[got[0][..., 1] == 0] = -1  # none delivered yet
+    k = np.arange(steps)[:, None]
+    assert (held <= k - 1).all()  # never before the delay
+    assert (np.diff(held, axis=0) >= 0).all()  # never an older push after a newer one
+    assert (held < k - 1).any()  # some came late
+    rec = lossy[0].record(0)
+    # each sending is lost with chance 0.5: about one resend a message
+    assert rec["messages"] <= 4 * steps and 0.7 < rec["resends"] / (4 * steps) < 1.4
 
 
 def _two_steps(ctrl: RigidGFS, obs: Observation, other: Observation) -> tuple:

@@ -33,6 +33,18 @@ def test_the_split_is_the_projection_on_the_grasp_matrix_null_space() -> None:
         assert np.allclose(shifted, part, atol=1e-8)
 
 
+def test_the_grasp_matrix_gives_the_net_force_and_moment() -> None:
+    pts = np.array([[1.0, 2.0], [-3.0, 0.5]])
+    f = np.array([[4.0, -1.0], [0.5, 2.0]])
+    moment = (pts[:, 0] * f[:, 1] - pts[:, 1] * f[:, 0]).sum()
+    np.testing.assert_allclose(grasp_matrix(pts) @ f.ravel(), [4.5, 1.0, moment])
+
+
+def test_a_pull_along_x_reads_its_tension() -> None:
+    pts = np.array([[-1.0, 0.0], [1.0, 0.0]])
+    assert internal_force(np.array([[-80.0, 0.0], [80.0, 0.0]]), pts) == pytest.approx(80.0)
+
+
 def test_a_pull_apart_is_its_tension_and_a_rigid_motion_is_none() -> None:
     e = np.array([1.0, -1.0]) / np.sqrt(2)
     pull = np.zeros((4, 2))

@@ -9,9 +9,10 @@ part of the team's pushes instead of its own: the same motion of the object, no 
 Each robot broadcasts its FIS2 push every control step over a modelled `Link`
 (`testbed.control.knowledge`): a message sent at step k reaches every robot at step
 k + ``delay_steps``, a lost one is sent again the next step (so it arrives later, at every
-robot at once). Every robot uses the latest delivered push of every robot, its own included
-(held back until its message is delivered), so all use the same pushes; each works out the
-others' places from its own pose estimate and the team's layout.
+robot at once). Every robot uses the newest delivered push of every robot (by the step it
+was sent: a resent older one that arrives later does not replace it), its own included (held
+back until its message is delivered), so all use the same pushes; each works out the others'
+places from its own pose estimate and the team's layout.
 """
 
 from __future__ import annotations
@@ -47,14 +48,16 @@ class PushBroadcast:
         self.links = list(links)
         self._rng = [np.random.default_rng([int(link.seed), *name.encode(), 2])
                      for link, name in zip(self.links, names, strict=True)]
-        self._pending: list[list[tuple[int, int, np.ndarray]]] = [[] for _ in self.links]
-        self.latest = np.zeros((len(self.links), n, 2))  # the pushes delivered last
+        # per episode: (due step, sent step, robot, push)
+        self._pending: list[list[tuple[int, int, int, np.ndarray]]] = [[] for _ in self.links]
+        self.latest = np.zeros((len(self.links), n, 2))  # the newest delivered pushes
+        self.sent = np.full((len(self.links), n), -1, dtype=np.int64)  # ... sent at these steps
         self.messages = np.zeros(len(self.links), dtype=np.int64)
         self.resends = np.zeros(len(self.links), dtype=np.int64)
 
     def step(self, episodes: np.ndarray, steps: np.ndarray, pushes: np.ndarray) -> np.ndarray:
         """Control step ``steps[r]`` of episode ``episodes[r]``: every robot sends its push
-        ((R, N, 2)); the messages due arrive. Returns (R, N, 2) the latest delivered push of
+        ((R, N, 2)); the messages due arrive. Returns (R, N, 2) the newest delivered push of
         every robot (0 before its first arrives)."""
         for row, (e, k) in enumerate(zip(episodes.tolist(), steps.tolist(), strict=True)):
             link, pending = self.links[e], self._pending[e]
@@ -63,11 +66,12 @@ class PushBroadcast:
                 while link.loss > 0 and self._rng[e].random() < link.loss:
                     delay += 1
                     self.resends[e] += 1
-                pending.append((k + delay, i, push.copy()))
+                pending.append((k + delay, k, i, push.copy()))
             due = [m for m in pending if m[0] <= k]
             self._pending[e] = [m for m in pending if m[0] > k]
-            for _, i, push in sorted(due, key=lambda m: m[0]):
-                self.latest[e, i] = push
+            for _, sent, i, push in due:
+                if sent > self.sent[e, i]:
+                    self.latest[e, i], self.sent[e, i] = push, sent
             self.messages[e] += len(due)
         return self.latest[episodes].copy()
 
