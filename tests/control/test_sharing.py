@@ -60,6 +60,7 @@ def test_a_push_arrives_after_the_delay_and_a_lost_one_later_at_every_robot() ->
     assert (held < k - 1).any()  # some came late
     rec = lossy[0].record(0)
     # each sending is lost with chance 0.5: about one resend a message
+    assert rec["carries"] == "FIS2 pushes" and rec["loss"] == 0.5
     assert rec["messages"] <= 4 * steps and 0.7 < rec["resends"] / (4 * steps) < 1.4
 
 
