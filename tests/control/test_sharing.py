@@ -4,24 +4,28 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.linalg import null_space
 
 from control.test_rigid import SQUARE, _gfs, _obs, _rigid_fit, _turning_paths
 from testbed.control.knowledge import Link
 from testbed.control.rigid import RigidGFS
 from testbed.control.sensing import Observation
-from testbed.control.sharing import PushBroadcast, rigid_part
+from testbed.control.sharing import PushBroadcast
 from testbed.planning.guide import Guidance
-from testbed.sim.internal import internal_force, internal_part
+from testbed.sim.internal import grasp_matrix, internal_force, rigid_part
 
 
-def test_the_rigid_part_is_the_pushes_less_their_internal_part() -> None:
-    """Against the grasp matrix's split (`testbed.sim.internal`, G+ from a 3 x 3 solve): the
-    rigid part is f - f_int, for any points and pushes."""
+def test_the_rigid_part_is_the_projection_on_the_grasp_matrix_row_space() -> None:
+    """Against scipy's orthonormal basis of the grasp matrix's null space (an independent
+    reference): the rigid part is f less its projection there, for metre-wide and
+    centimetre-wide teams."""
     rng = np.random.default_rng(5)
-    for spread in (3.0, 0.05):  # a team metres across, and one a few centimetres across
-        pts = rng.normal(size=(30, 5, 2)) * spread
-        f = rng.normal(size=(30, 5, 2))
-        np.testing.assert_allclose(rigid_part(f, pts), f - internal_part(f, pts), atol=1e-9)
+    for spread in (3.0, 0.05):
+        pts = rng.normal(size=(5, 2)) * spread
+        f = rng.normal(size=(5, 2))
+        ns = null_space(grasp_matrix(pts))
+        want = f - (ns @ ns.T @ f.ravel()).reshape(5, 2)
+        np.testing.assert_allclose(rigid_part(f, pts), want, atol=1e-9)
 
 
 def test_a_rigid_motion_is_its_own_rigid_part_and_a_squeeze_has_none() -> None:

@@ -114,10 +114,23 @@ class RobotPaths:
                                 for i, tree in enumerate(self._trees)])
 
 
-def within(obs: Observation, heed_within_m: float | None) -> np.ndarray | bool:
-    """(B, N) whether each robot's obstacle is nearer than ``heed_within_m`` (True without
-    one)."""
-    return True if heed_within_m is None else obs.obstacle_distance < heed_within_m
+def heeds(obs: Observation, at_end: np.ndarray, to_target: np.ndarray, clear: np.ndarray,
+          place: np.ndarray, heed_within_m: float | None = None,
+          heed_below_plan_m: float | None = None) -> np.ndarray:
+    """(B, N) whether each robot's FIS2 heeds its obstacle: on the way in (``at_end``), only
+    one nearer than its target (``to_target`` away); with ``heed_within_m``, only one nearer
+    than that; before the way in, with ``heed_below_plan_m``, only one nearer than its path
+    keeps at its place (``clear``, (E, M, N), at the sample ``place``, (B, N)) by more than
+    that. The guided GFS's and the rigid steering's rule alike."""
+    d = obs.obstacle_distance
+    heed = ~at_end | (d <= to_target)
+    if heed_within_m is not None:
+        heed &= d < heed_within_m
+    if heed_below_plan_m is None:
+        return heed
+    e = np.asarray(obs.episode, dtype=np.intp)
+    keeps = clear[e[:, None], place, np.arange(place.shape[1])[None, :]]
+    return heed & (at_end | (d < keeps - heed_below_plan_m))
 
 
 def heeding(paths: RobotPaths, world: World, planned: bool) -> RobotPaths:
@@ -283,19 +296,9 @@ class GuidedGFS:
             angle = wrap_angle(angle + obs.target_error[..., 1])
         guided = Observation(**{**obs.__dict__, "target": tgt, "target_distance": dist,
                                 "target_angle": angle})
-        return self.gfs(guided, heed=self._heed(obs, dist, at_end))
-
-    def _heed(self, obs: Observation, dist: np.ndarray, at_end: np.ndarray) -> np.ndarray:
-        """(B, N) whether each robot's FIS2 heeds its obstacle: on the way in, only one
-        nearer than its target; before, with ``heed_below_plan_m``, only one nearer than its
-        path keeps at its place (`_look` has just set it) by more than that."""
-        heed = (~at_end | (obs.obstacle_distance <= dist)) & within(obs, self.heed_within_m)
-        if self.heed_below_plan_m is None:
-            return heed
-        e = np.asarray(obs.episode, dtype=np.intp)
-        n = obs.position.shape[1]
-        keeps = self._clear[e[:, None], self._place[e], np.arange(n)[None, :]]
-        return heed & (at_end | (obs.obstacle_distance < keeps - self.heed_below_plan_m))
+        e = np.asarray(obs.episode, dtype=np.intp)  # `_look` has just set the places
+        return self.gfs(guided, heed=heeds(obs, at_end, dist, self._clear, self._place[e],
+                                           self.heed_within_m, self.heed_below_plan_m))
 
 
 def steer(gfs: GFSController, paths: Sequence[RobotPaths], guidance: Guidance,

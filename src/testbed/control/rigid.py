@@ -37,11 +37,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from testbed.control.gfs import GFSController, _sign
-from testbed.control.guided import _WINDOW_M, RobotPaths, within
+from testbed.control.guided import _WINDOW_M, RobotPaths, heeds
 from testbed.control.knowledge import Link
 from testbed.control.sensing import HEADING_MIN_SPEED, Observation, relative_angle, wrap_angle
-from testbed.control.sharing import PushBroadcast, rigid_part
+from testbed.control.sharing import PushBroadcast
 from testbed.planning.guide import Guidance
+from testbed.sim.internal import rigid_part
 
 if TYPE_CHECKING:
     from testbed.sim.world import World
@@ -147,7 +148,7 @@ class RigidGFS:
         m = max((len(p.along) for p in self.paths), default=1)
         poses = np.zeros((e_n, m, 3))
         along = np.full((e_n, m), np.inf)
-        points = np.zeros((e_n, m, n, 2))
+        targets = np.zeros((e_n, n, 2))
         clear = np.full((e_n, m, n), np.inf)
         reach = max(_WINDOW_M, self.lookahead_m)
         span = 1
@@ -156,7 +157,7 @@ class RigidGFS:
             poses[e, :k], poses[e, k:] = plan_poses(p.points, o), plan_poses(p.points[-1:], o)
             a = p.plan_along()[:, 0]
             along[e, :k] = a
-            points[e, :k], points[e, k:] = p.points, p.points[-1]
+            targets[e] = p.points[-1]
             if p.clearance is not None:
                 clear[e, :k], clear[e, k:] = p.clearance, p.clearance[-1]
             ends = np.searchsorted(a, a + reach, side="right")
@@ -168,7 +169,7 @@ class RigidGFS:
         put(self, "_place", np.zeros((e_n, n), dtype=np.intp))
         put(self, "_poses", poses)
         put(self, "_along", along)
-        put(self, "_points", points)
+        put(self, "_targets", targets)  # (E, N, 2) each robot's path's end
         put(self, "_clear", clear)
         put(self, "_offsets", np.stack([np.asarray(o, dtype=float) for o in self.offsets])
             if e_n else np.zeros((0, n, 2)))
@@ -204,8 +205,7 @@ class RigidGFS:
         farther than ``relocate_m``."""
         m = self._along.shape[1]
         at = self._place[e]
-        idx = np.minimum(at[..., None] + np.arange(self._span),
-                         self._last[e][:, None, None])  # (R, N, K)
+        idx = self._window(e, at)
         ee = e[:, None, None]
         win = self._poses[ee, idx]  # (R, N, K, 3)
         gap = self._gap(win, pose[..., None, :])
@@ -219,6 +219,11 @@ class RigidGFS:
             place[r, i] = whole.argmin(axis=1)
         self._place[e] = place
         return place
+
+    def _window(self, e: np.ndarray, at: np.ndarray) -> np.ndarray:
+        """(R, N, K) the ``_span`` sample indices from each place ``at`` on, the last
+        repeated beyond a plan's end."""
+        return np.minimum(at[..., None] + np.arange(self._span), self._last[e][:, None, None])
 
     def _gap(self, poses: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """How far poses are from a pose: the centre's distance plus the turn's arc."""
@@ -237,9 +242,7 @@ class RigidGFS:
             reach = self.lookahead_m * np.minimum(
                 obs.obstacle_distance / self.lookahead_clearance_m, 1.0)
         goal = self._along[ee, place] + reach
-        ahead = (self._along[ee[..., None], np.minimum(
-            place[..., None] + np.arange(self._span), self._last[e][:, None, None])]
-            < goal[..., None]).sum(axis=-1)
+        ahead = (self._along[ee[..., None], self._window(e, place)] < goal[..., None]).sum(-1)
         k = np.minimum(place + ahead, self._last[e][:, None])
         at_end = k == self._last[e][:, None]
         look = self._poses[ee, k]  # (R, N, 3)
@@ -264,9 +267,9 @@ class RigidGFS:
         rate = np.clip(wrap_angle(look[..., 2] - pose[..., 2]) * travel,
                        -MAX_YAW_RATE, MAX_YAW_RATE)
         arm = _rotate(obs.yaw, self._offsets[e])
-        own = self._points[ee, self._last[e][:, None], np.arange(n)[None, :]]
-        to_target = np.hypot(*(own - obs.position).transpose(2, 0, 1))
-        v_o = np.where(self._heed(e, obs, place, at_end, to_target), v_o, 0.0)
+        to_target = np.hypot(*(self._targets[e] - obs.position).transpose(2, 0, 1))
+        v_o = np.where(heeds(obs, at_end, to_target, self._clear, place, self.heed_within_m,
+                             self.heed_below_plan_m), v_o, 0.0)  # `GuidedGFS`'s rules
         dir_o = obs.heading - _sign(obs.obstacle_angle) * beta_o
         push = np.stack([v_o * np.cos(dir_o), v_o * np.sin(dir_o)], axis=-1)
         if self.broadcast is not None:
@@ -303,15 +306,3 @@ class RigidGFS:
         heading = np.where(moving, np.arctan2(step[..., 1], step[..., 0]), start)
         mem["pose"][e], mem["time"][e], mem["heading"][e] = pose[..., :2], time_s[:, None], heading
         return heading
-
-    def _heed(self, e: np.ndarray, obs: Observation, place: np.ndarray, at_end: np.ndarray,
-              to_target: np.ndarray) -> np.ndarray:
-        """(R, N) whether each robot's FIS2 heeds its obstacle (`GuidedGFS._heed`'s rules:
-        on the way in, only one nearer than its target; before, with ``heed_below_plan_m``,
-        only one nearer than its path keeps at the object's place by more than that)."""
-        heed = (~at_end | (obs.obstacle_distance <= to_target)) & within(obs, self.heed_within_m)
-        if self.heed_below_plan_m is None:
-            return heed
-        n = obs.position.shape[1]
-        keeps = self._clear[e[:, None], place, np.arange(n)[None, :]]
-        return heed & (at_end | (obs.obstacle_distance < keeps - self.heed_below_plan_m))

@@ -24,17 +24,6 @@ import numpy as np
 from testbed.control.knowledge import Link
 
 
-def rigid_part(vectors: np.ndarray, arms: np.ndarray) -> np.ndarray:
-    """(..., N, 2) the least-squares rigid motion (translation and turn) of (..., N, 2)
-    planar vectors at (..., N, 2) points: its value at each point (the part of the vectors
-    that is one rigid motion; equal weights, the grasp matrix's G+ G)."""
-    r = arms - arms.mean(axis=-2, keepdims=True)
-    v = vectors.mean(axis=-2, keepdims=True)
-    turn = ((r[..., 0] * vectors[..., 1] - r[..., 1] * vectors[..., 0]).sum(axis=-1)
-            / np.maximum((r * r).sum(axis=(-2, -1)), 1e-12))[..., None]
-    return v + turn[..., None] * np.stack([-r[..., 1], r[..., 0]], axis=-1)
-
-
 class PushBroadcast:
     """Every team's broadcast of its robots' pushes, one per episode.
 

@@ -32,17 +32,24 @@ def grasp_matrix(points: np.ndarray) -> np.ndarray:
     return g
 
 
+def rigid_part(vectors: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., N, 2) the least-norm part of (..., N, 2) planar vectors at (..., N, 2) points
+    that has their net force and moment, G+ G f: the one rigid motion (translation plus a
+    turn about the points' centroid) they add up to, at each point. In closed form (G has
+    full row rank for points not all at one place): the mean, plus the turn rate sum(r x f)
+    / sum(|r|^2) about the centroid."""
+    r = points - points.mean(axis=-2, keepdims=True)
+    v = vectors.mean(axis=-2, keepdims=True)
+    turn = ((r[..., 0] * vectors[..., 1] - r[..., 1] * vectors[..., 0]).sum(axis=-1)
+            / np.maximum((r * r).sum(axis=(-2, -1)), 1e-12))[..., None]
+    return v + turn[..., None] * np.stack([-r[..., 1], r[..., 0]], axis=-1)
+
+
 def internal_part(forces: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(..., N, 2) the internal part f_int of (..., N, 2) planar forces at (..., N, 2)
-    points: the forces less the least-norm forces of the same net force and moment."""
-    g = grasp_matrix(points)
-    f = forces.reshape(*forces.shape[:-2], -1)
-    # G+ = G^T (G G^T)^-1: G has full row rank for any points not all at one place, so a 3 x 3
-    # solve replaces the pseudo-inverse's SVD (this runs at every control step)
-    wrench = np.einsum("...ij,...j->...i", g, f)
-    gram = np.einsum("...ik,...jk->...ij", g, g)
-    moving = np.einsum("...ji,...j->...i", g, np.linalg.solve(gram, wrench[..., None])[..., 0])
-    return (f - moving).reshape(forces.shape)
+    points: the forces less the least-norm forces of the same net force and moment
+    (`rigid_part`)."""
+    return forces - rigid_part(forces, points)
 
 
 def internal_force(forces: np.ndarray, points: np.ndarray) -> np.ndarray:
