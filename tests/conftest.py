@@ -39,6 +39,33 @@ def write_scenario(tmp_path: Path):
     return write
 
 
+@pytest.fixture
+def gap_world(write_scenario, flat_doc: dict[str, Any], tmp_path: Path):  # noqa: ANN001
+    """A world of the flat map with a wall between start and target and a gap off the
+    straight line (y = 20..29 m), for targets given as four points, and its plan that keeps
+    0.5 m beyond the 1 m threshold where it can: ``make(target) -> (world, plan)``."""
+    import numpy as np
+
+    from testbed.planning.lattice import LatticePlanner
+
+    def make(target: list[list[float]]) -> tuple[World, Any]:
+        trav = np.zeros((61, 61))
+        trav[:, 29:32] = 3.0
+        trav[40:58, 29:32] = 0.0  # the gap
+        np.save(tmp_path / "wall.npy", trav)
+        flat_doc["terrain"] = {"source": "file", "path": "wall.npy", "resolution_m": 0.5}
+        flat_doc["team"] = {"initial": [[4, 9], [6, 9], [6, 7], [4, 7]], "target": target}
+        flat_doc["limits"]["max_time_s"] = 120
+        world = build_world(load_scenario(write_scenario(flat_doc)))
+        plan = LatticePlanner(world.tmap, world.layout.offsets, 1.0, spacing_m=1.0,
+                              headings=16, soft_m=0.5).plan(world.layout.start,
+                                                            world.layout.goal)
+        assert plan is not None
+        return world, plan
+
+    return make
+
+
 @pytest.fixture(scope="session")
 def paper_worlds() -> dict[str, World]:
     """The paper's five scenarios, built once."""

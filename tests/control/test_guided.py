@@ -9,7 +9,6 @@ from testbed.control.guided import GuidedGFS, RobotPaths
 from testbed.control.sensing import Observation
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episode
-from testbed.planning.lattice import LatticePlanner
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
 
@@ -157,22 +156,11 @@ def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
     assert np.isinf(heeding(RobotPaths.of(pts), world, planned=False).clearance).all()
 
 
-def test_guidance_takes_the_team_through_a_gap(write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+def test_guidance_takes_the_team_through_a_gap(gap_world) -> None:  # noqa: ANN001
     """A wall between start and target with a gap off the straight line: guided along a plan
     that keeps the margin the GFS was trained for (0.5 m beyond the threshold, where the map
     allows), the shipped GFS gets through without a collision."""
-    trav = np.zeros((61, 61))
-    trav[:, 29:32] = 3.0
-    trav[40:58, 29:32] = 0.0  # a gap at y = 20..29 m
-    np.save(tmp_path / "wall.npy", trav)
-    flat_doc["terrain"] = {"source": "file", "path": "wall.npy", "resolution_m": 0.5}
-    flat_doc["team"] = {"initial": [[4, 9], [6, 9], [6, 7], [4, 7]],
-                        "target": [[24, 9], [26, 9], [26, 7], [24, 7]]}
-    flat_doc["limits"]["max_time_s"] = 120
-    world = build_world(load_scenario(write_scenario(flat_doc)))
-    plan = LatticePlanner(world.tmap, world.layout.offsets, 1.0, spacing_m=1.0, headings=16,
-                          soft_m=0.5).plan(world.layout.start, world.layout.goal)
-    assert plan is not None
+    world, plan = gap_world([[24, 9], [26, 9], [26, 7], [24, 7]])
     guided = GuidedGFS(_reactive(), [RobotPaths.of(plan.robot_paths)])
     m = episode_metrics(run_episode(world, guided, "kinematic"), world)
     assert m.success and m.min_obstacle_distance_m > 1.0, m.reason

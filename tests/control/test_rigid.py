@@ -13,11 +13,8 @@ from testbed.control.sensing import Observation, yaw_of
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episode
 from testbed.planning.guide import Guidance
-from testbed.planning.lattice import LatticePlanner
 from testbed.planning.local import robot_paths
-from testbed.scenario.load import load_scenario
 from testbed.sim.internal import internal_force
-from testbed.sim.world import build_world
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # a 2 m box
 
@@ -185,21 +182,10 @@ def test_guidance_refuses_a_negative_heed_within() -> None:
 
 
 def test_rigid_steering_takes_the_team_through_a_gap_and_turns_it_to_its_goal(
-        write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+        gap_world) -> None:  # noqa: ANN001
     """A wall with a gap off the straight line, the target turned a quarter: the rigid
     steering gets every robot to its target without a collision, on the plan."""
-    trav = np.zeros((61, 61))
-    trav[:, 29:32] = 3.0
-    trav[40:58, 29:32] = 0.0  # a gap at y = 20..29 m
-    np.save(tmp_path / "wall.npy", trav)
-    flat_doc["terrain"] = {"source": "file", "path": "wall.npy", "resolution_m": 0.5}
-    flat_doc["team"] = {"initial": [[4, 9], [6, 9], [6, 7], [4, 7]],
-                        "target": [[24, 7], [24, 9], [26, 9], [26, 7]]}
-    flat_doc["limits"]["max_time_s"] = 120
-    world = build_world(load_scenario(write_scenario(flat_doc)))
-    plan = LatticePlanner(world.tmap, world.layout.offsets, 1.0, spacing_m=1.0, headings=16,
-                          soft_m=0.5).plan(world.layout.start, world.layout.goal)
-    assert plan is not None
+    world, plan = gap_world([[24, 7], [24, 9], [26, 9], [26, 7]])
     ctrl = RigidGFS(_gfs(), [RobotPaths.of(plan.robot_paths)], [world.layout.offsets],
                     heed_within_m=1.5)
     m = episode_metrics(run_episode(world, ctrl, "kinematic"), world)

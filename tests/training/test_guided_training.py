@@ -241,6 +241,27 @@ def test_the_two_guidance_rules_are_off_by_default_and_switch_on_by_name() -> No
     assert parse_guidance(["lookahead_on_plan=0"]) == Guidance()
 
 
+def _training_episodes(out: Path, guidance: Guidance) -> tuple[TrainingObjective, list, list]:
+    """A finished run's objective, rebuilt from its run.json with ``guidance``, its worlds,
+    and its best genome's training episodes on them."""
+    from testbed.training.run import GUIDES_FILE
+
+    doc = json.loads((out / "controller.json").read_text())
+    run = json.loads((out / "run.json").read_text())["settings"]
+    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic", guidance=guidance,
+                            guides=str(out / GUIDES_FILE), map_cap=run["map_cap"],
+                            penalties=Penalties.recorded(run["penalties"]))
+    worlds, trained = obj.episodes(np.array(doc["genome"]))
+    return obj, worlds, trained
+
+
+def _any_differs(a: list, b: list) -> bool:
+    """Whether some episode of two runs on the same worlds moved otherwise."""
+    return any(x.robot_pos.shape != y.robot_pos.shape or not np.allclose(x.robot_pos,
+                                                                          y.robot_pos)
+               for x, y in zip(a, b, strict=True))
+
+
 def test_training_drives_the_guidance_rules_as_its_controller_file_does(
         tmp_path: Path) -> None:
     """A run with both rules records them, and its training episodes (the stored plans, the
@@ -250,7 +271,6 @@ def test_training_drives_the_guidance_rules_as_its_controller_file_does(
     from dataclasses import replace
 
     from testbed.episodes.runner import run_episodes
-    from testbed.training.run import GUIDES_FILE
 
     out = tmp_path / "rules"
     assert _guided(out, 2, "--guidance", "heed_below_plan_m=0.05",
@@ -260,10 +280,7 @@ def test_training_drives_the_guidance_rules_as_its_controller_file_does(
     want = Guidance(heed_below_plan_m=0.05, lookahead_on_plan=True)
     assert doc["guidance"] == run["guidance"] == want.to_dict()
     guidance = Guidance.from_dict(doc["guidance"])
-    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic", guidance=guidance,
-                            guides=str(out / GUIDES_FILE), map_cap=run["map_cap"],
-                            penalties=Penalties.recorded(run["penalties"]))
-    worlds, trained = obj.episodes(np.array(doc["genome"]))
+    obj, worlds, trained = _training_episodes(out, guidance)
     ctrl = load_controller(str(out / "controller.json"))[0]
     assert isinstance(ctrl, GuidedController) and ctrl.guidance == want
     loaded = run_episodes(worlds, ctrl, "kinematic", stall=obj.stall)
@@ -273,9 +290,7 @@ def test_training_drives_the_guidance_rules_as_its_controller_file_does(
     for change in ({"heed_below_plan_m": None}, {"lookahead_on_plan": False}):
         plain = run_episodes(worlds, replace(ctrl, guidance=replace(guidance, **change)),
                              "kinematic", stall=obj.stall)
-        assert any(a.robot_pos.shape != c.robot_pos.shape
-                   or not np.allclose(a.robot_pos, c.robot_pos)
-                   for a, c in zip(trained, plain, strict=True)), change
+        assert _any_differs(trained, plain), change
 
 
 def test_a_rigid_training_drives_as_its_controller_file_does(tmp_path: Path) -> None:
@@ -285,18 +300,13 @@ def test_a_rigid_training_drives_as_its_controller_file_does(tmp_path: Path) -> 
     from dataclasses import replace
 
     from testbed.episodes.runner import run_episodes
-    from testbed.training.run import GUIDES_FILE
 
     out = tmp_path / "rigid"
     assert _guided(out, 2, "--guidance", "rigid=true", "--guidance", "share_avoidance=1") == 0
-    doc = json.loads((out / "controller.json").read_text())
     run = json.loads((out / "run.json").read_text())["settings"]
     assert run["guidance"]["rigid"] and run["guidance"]["share_avoidance"]
     guidance = Guidance.from_dict(run["guidance"])
-    obj = TrainingObjective(tuple(run["scenarios"]), physics="kinematic", guidance=guidance,
-                            guides=str(out / GUIDES_FILE), map_cap=run["map_cap"],
-                            penalties=Penalties.recorded(run["penalties"]))
-    worlds, trained = obj.episodes(np.array(doc["genome"]))
+    obj, worlds, trained = _training_episodes(out, guidance)
     ctrl = load_controller(str(out / "controller.json"))[0]
     assert ctrl.guidance.rigid and ctrl.guidance.share_avoidance
     steered = replace(ctrl, guidance=guidance)  # as trained (the file adds the other rules)
@@ -307,9 +317,7 @@ def test_a_rigid_training_drives_as_its_controller_file_does(tmp_path: Path) -> 
         assert b.link is not None and b.link["carries"] == "FIS2 pushes"
     own = run_episodes(worlds, replace(steered, guidance=replace(
         guidance, rigid=False, share_avoidance=False)), "kinematic", stall=obj.stall)
-    assert any(a.robot_pos.shape != c.robot_pos.shape
-               or not np.allclose(a.robot_pos, c.robot_pos)
-               for a, c in zip(trained, own, strict=True))
+    assert _any_differs(trained, own)
 
 
 def test_maps_need_the_guided_mode(tmp_path: Path, capsys) -> None:  # noqa: ANN001

@@ -267,7 +267,6 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
                 seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world)
 
 
-
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
     """A guidance that run.json records under ``key``, or None where it has none."""
     return None if stored.get(key) is None else Guidance.from_dict(stored[key])
