@@ -20,6 +20,9 @@ from pathlib import Path
 
 BLOCK = re.compile(r"(<!-- table: (?P<name>[\w.-]+) -->\n)(?P<body>.*?)(<!-- /table -->)",
                    re.DOTALL)
+ORBITAL_HEADER = ("| controller | success [95% CI] | with a plan [95% CI] | halted, no plan | "
+                  "collision | timeout | tilt over | path / oracle (median) | energy [kJ] | "
+                  "internal force p95 [N] |")
 HEADER = ("| controller | success [95% CI] | reached | collision | timeout | tilt over | "
           "path / plan (median, p90) | common | energy [kJ] | energy per m [J/m] | "
           "internal force p95 [N] |")
@@ -34,13 +37,83 @@ def _kj(v: float | None) -> float | None:
     return None if v is None else v / 1e3
 
 
-def table(doc: dict) -> str:
-    """The Markdown table of one benchmark.json."""
-    lines = [HEADER, "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1]) + " |"]
-    n_common = doc["common"]["maps"]
+def _split(s: dict) -> tuple[str, str]:
+    """The success on maps with a plan, with its interval, and the halts on those without."""
+    on, off = s.get("planned"), s.get("unplanned")
+    if on is None or off is None:
+        return "-", "-"
+    low, high = on["success_ci95"]
+    return f"{on['successes']}/{on['n']} [{low:.2f}, {high:.2f}]", f"{off['halted']}/{off['n']}"
+
+
+def _ended(s: dict, *kinds: str) -> int:
+    return sum(v for k, v in s["ends"].items() if k.startswith(kinds))
+
+
+def orbital_table(doc: dict) -> str:
+    """The Markdown table of one orbital-world benchmark.json: success over all maps and over
+    those with a plan on the truth, halts on those without, and the medians over successes."""
+    lines = [ORBITAL_HEADER, "| " + " | ".join("---" for _ in ORBITAL_HEADER.split("|")[1:-1])
+             + " |"]
+    for name in _order(doc):
+        s = doc["controllers"][name]
+        low, high = s["success_ci95"]
+        planned, halted = _split(s)
+        lines.append(
+            f"| {name} | {s['successes']}/{s['n']} [{low:.2f}, {high:.2f}] | {planned} | "
+            f"{halted} | {_ended(s, 'collision', 'out_of_map')} | {_ended(s, 'timeout')} | "
+            f"{round(s['tilt_violation_rate'] * s['n'])} | "
+            f"{_num(s['ratio_to_planner_median'], '.3f')} | "
+            f"{_num(_kj(s['energy_j_median']), '.2f')} | "
+            f"{_num(s.get('internal_force_p95_n_median'), '.0f')} |")
+    return "\n".join(lines) + "\n" + _footer(doc)
+
+
+def abundance_table(docs: list[dict]) -> str:
+    """One row per orbital run (a rock abundance): the maps with a plan on the truth, and the
+    first controller's, the oracle's and the blind tracker's success on them."""
+    head = ("| rock abundance k | maps with a plan | controller | success with a plan "
+            "[95% CI] | halted, no plan | collision | timeout | oracle | planner-prior |")
+    lines = [head, "| " + " | ".join("---" for _ in head.split("|")[1:-1]) + " |"]
+    for doc in sorted(docs, key=lambda d: d["world"]["rock_abundance"]):
+        name = _order(doc)[0]
+        s = doc["controllers"][name]
+        planned, halted = _split(s)
+        oracle, blind = (doc["controllers"].get(n) for n in ("planner", "planner-prior"))
+        lines.append(
+            f"| {doc['world']['rock_abundance']:g} | {doc['plans_found']}/{doc['maps']} | "
+            f"{name} | {planned} | {halted} | {_ended(s, 'collision', 'out_of_map')} | "
+            f"{_ended(s, 'timeout')} | "
+            f"{'-' if oracle is None else _split(oracle)[0]} | "
+            f"{'-' if blind is None else _split(blind)[0]} |")
+    prov = docs[0]["provenance"]
+    wall = sum(s["wall_s"] for d in docs for s in d["controllers"].values())
+    return "\n".join(lines) + (f"\n\n{wall:,.0f} s of episodes; commit {prov['commit'][:7]}, "
+                               f"{prov['cpu']}.\n")
+
+
+def _order(doc: dict) -> list[str]:
+    """The controllers in the run's order, then the planner rows."""
     first = [n for n, _ in doc.get("settings", {}).get("controllers", [])]
     names = [n for n in first if n in doc["controllers"]]
-    for name in [*names, *sorted(set(doc["controllers"]) - set(names))]:  # the run's order
+    return [*names, *sorted(set(doc["controllers"]) - set(names))]
+
+
+def _footer(doc: dict) -> str:
+    prov = doc["provenance"]
+    wall = sum(s["wall_s"] for s in doc["controllers"].values())
+    return (f"\n{doc['maps']} maps, a plan on {doc['plans_found']}, common maps "
+            f"{doc['common']['maps']}; {wall:,.0f} s of episodes; commit {prov['commit'][:7]}, "
+            f"{prov['cpu']}.\n")
+
+
+def table(doc: dict) -> str:
+    """The Markdown table of one benchmark.json (`orbital_table` for an orbital world's)."""
+    if doc.get("world", {}).get("kind") == "orbital" and "planned" in next(
+            iter(doc["controllers"].values()), {}):
+        return orbital_table(doc)
+    lines = [HEADER, "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1]) + " |"]
+    for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]
         ends = s["ends"]
@@ -54,12 +127,7 @@ def table(doc: dict) -> str:
             f"{_num(_kj(s['energy_j_median']), '.2f')} | "
             f"{_num(s.get('energy_per_m_j_median'), '.0f')} | "
             f"{_num(s.get('internal_force_p95_n_median'), '.0f')} |")
-    prov = doc["provenance"]
-    wall = sum(s["wall_s"] for s in doc["controllers"].values())
-    lines += ["", f"{doc['maps']} maps, a plan on {doc['plans_found']}, common maps "
-              f"{n_common}; {wall:,.0f} s of episodes; commit {prov['commit'][:7]}, "
-              f"{prov['cpu']}."]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + _footer(doc)
 
 
 def rewrite(text: str, runs: dict[str, Path]) -> tuple[str, list[str]]:
@@ -70,21 +138,25 @@ def rewrite(text: str, runs: dict[str, Path]) -> tuple[str, list[str]]:
         name = m["name"]
         if name not in runs:
             return m.group(0)
-        doc = json.loads((runs[name] / "benchmark.json").read_text())
+        docs = [json.loads((d / "benchmark.json").read_text()) for d in runs[name]]
         done.append(name)
-        return m.group(1) + table(doc) + m.group(4)
+        body = abundance_table(docs) if len(docs) > 1 else table(docs[0])
+        return m.group(1) + body + m.group(4)
 
     return BLOCK.sub(swap, text), done
 
 
-def parse_runs(items: list[str]) -> dict[str, Path]:
-    """NAME=DIR pairs, each DIR holding a benchmark.json."""
+def parse_runs(items: list[str]) -> dict[str, list[Path]]:
+    """NAME=DIR pairs, each DIR holding a benchmark.json (NAME=DIR,DIR,...: several orbital
+    runs, one a rock abundance, for `abundance_table`)."""
     runs = {}
     for item in items:
         name, sep, where = item.partition("=")
-        if not sep or not (Path(where) / "benchmark.json").is_file():
-            raise SystemExit(f"error: --run {item!r}: not NAME=DIR with DIR/benchmark.json")
-        runs[name] = Path(where)
+        dirs = [Path(w) for w in where.split(",")]
+        if not sep or not all((d / "benchmark.json").is_file() for d in dirs):
+            raise SystemExit(f"error: --run {item!r}: not NAME=DIR[,DIR...] with "
+                             f"DIR/benchmark.json")
+        runs[name] = dirs
     return runs
 
 

@@ -11,7 +11,11 @@ obstacle) where the object's static tilt on the shared surface is over the limit
 plan's tilt margin, it re-plans the stretch from the team's pose (fitted to the shared positions)
 to a pose of the old plan ``rejoin_m`` beyond the last blocked place, on a window of the map
 around them (`testbed.planning.local`; a wider window, then the whole map, where that has no
-plan), and splices it in. The FIS1/FIS2 deadlock (FIS1 pulling to a look-ahead point behind an
+plan), and splices it in. Where even the whole map has no such stretch, it plans from its pose
+to its goal on the whole map; where that has no plan either, at the collision threshold and on
+a lattice twice as fine, the shared map (the prior, with the truth wherever a robot sensed it)
+has no way to the goal, and the team halts (`halted`: the episode ends "halted") rather than
+drive on into what blocks it. The FIS1/FIS2 deadlock (FIS1 pulling to a look-ahead point behind an
 obstacle, FIS2 pushing back, the rigid object standing still) is detected from the same
 shared positions: a team whose place on its plan has moved less than ``stall_m`` in
 ``stall_s`` re-plans from where it stands with ``stall_extra_m`` more clearance, so the new
@@ -114,6 +118,7 @@ class _Team:
     since: float = 0.0  # when that window began [s]
     log: list[tuple[float, str]] = field(default_factory=list)
     paths: RobotPaths | None = None  # the plan's robot paths, with their clearance then
+    halted: bool = False  # the shared map has no way to the goal: the team stopped
 
 
 class ReplanningGFS:
@@ -171,8 +176,13 @@ class ReplanningGFS:
                 "resends": t.knowledge.resends, "replans": t.replans, "stalls": t.stalls,
                 "events": [f"{s:.1f} s: {what}" for s, what in t.log]}
 
+    def halted(self) -> list[int]:
+        """The episodes whose teams halted, finding no way to their goals (`_replan`)."""
+        return [e for e, t in enumerate(self.teams) if t.halted]
+
     def __call__(self, obs: Observation) -> np.ndarray:
-        """(B, N, 2) commands: each team learns, re-plans where it must, then steers."""
+        """(B, N, 2) commands: each team learns, re-plans where it must, then steers (a halted
+        team stands still)."""
         changed = []
         for row, e in enumerate(np.asarray(obs.episode, dtype=np.intp)):
             team = self.teams[e]
@@ -184,12 +194,16 @@ class ReplanningGFS:
             old = self.inner
             self.inner = self._steer()
             self.inner.follow_on(old, changed)  # a new plan starts where its team is
-        return self.inner(obs)
+        commands = self.inner(obs)
+        stopped = [row for row, e in enumerate(np.asarray(obs.episode, dtype=np.intp))
+                   if self.teams[e].halted]
+        commands[stopped] = 0.0
+        return commands
 
     def _update(self, team: _Team, k: int, t: float, positions: np.ndarray) -> bool:
         """One step of a team's knowledge; True where its plan changed."""
         new = team.knowledge.step(k, positions)
-        if team.knowledge.positions is None:
+        if team.knowledge.positions is None or team.halted:
             return False
         offsets = team.world.layout.offsets
         here = fit_pose(team.knowledge.positions, offsets)
@@ -314,10 +328,26 @@ class ReplanningGFS:
                     break
             if new is not None:
                 break
+        if new is None:  # no way back to the old plan: a way to the goal, if there is one,
+            # on the whole map, the last try at the threshold on a lattice twice as fine
+            tries = [(c, g.spacing_m, g.headings) for c in asked]
+            tries.append((thr, g.spacing_m / 2, 2 * g.headings))
+            for c, spacing, headings in tries:
+                if start_d > c:
+                    new = plan_between(shared, ground, offsets, start, team.poses[-1], c, 0.0,
+                                       g.margin_m, g.margin_weight, tilt, spacing, headings)
+                if new is not None:
+                    goal_i = len(team.poses) - 1
+                    why += ", to the goal"
+                    break
         team.replans += 1
         t = team.knowledge.positions_step * team.world.scenario.simulation.control_dt_s
         if new is None:
-            team.log.append((t, f"{why}: no plan, the old one kept"))
+            if start_d > thr:  # from where it is, clear, the shared map has no way at all
+                team.halted = True
+                team.log.append((t, f"{why}: no way to the goal on the shared map, halted"))
+            else:
+                team.log.append((t, f"{why}: no plan, the old one kept"))
             return False
         team.poses, team.paths = splice(team.poses, goal_i, new), None
         team.along = centre_along(team.poses)

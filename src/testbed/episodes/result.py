@@ -8,7 +8,8 @@ import numpy as np
 
 from testbed.sim.rotations import quat_to_rpy
 
-REASONS = ("success", "collision", "out_of_map", "timeout", "physics", "stalled")
+# "halted": the team stopped itself, its planner finding no way to its targets on what it knows
+REASONS = ("success", "collision", "out_of_map", "timeout", "physics", "stalled", "halted")
 
 
 @dataclass(frozen=True)

@@ -174,8 +174,9 @@ class Lockstep:
     state), a robot off the map, a robot within the collision threshold of the obstacle region
     (the nearest point of an obstacle cell or of the map's edge, at the control step or
     anywhere on its straight move since the last one: `swept_distance`), every robot within
-    tolerance of its target (success), the stall rule, the time limit. The loop has a step
-    cap of ``ceil(max_time_s / control_dt_s)``.
+    tolerance of its target (success), the stall rule, the time limit; then, after the
+    controller's call, `halt` (a team that found no way to its targets). The loop has a
+    step cap of ``ceil(max_time_s / control_dt_s)``.
 
     Args: as `run_episodes`'s (without the controller).
     """
@@ -241,6 +242,13 @@ class Lockstep:
         seen = obs if rows.size == live.size else obs.subset(np.searchsorted(live, rows))
         return seen if self.inject is None else self.inject.sense(seen)
 
+    def halt(self, episodes: Sequence[int]) -> None:
+        """End these running episodes at this control step as "halted": their teams stopped
+        themselves, finding no way to their targets (the step's commands are not applied)."""
+        hit = np.zeros(self.backend.n_episodes, dtype=bool)
+        hit[np.asarray(list(episodes), dtype=np.intp)] = True
+        self.h.end(hit, "halted", self.k)
+
     def act(self, raw: np.ndarray) -> None:
         """Apply (len(rows), N, 2) commands [m/s] to the running episodes (NaN or infinite
         components count as 0; each robot's is capped at its maximum speed) and step the
@@ -295,8 +303,12 @@ def run_episodes(worlds: Sequence[World], controller: Controller, physics: str =
         controller = bind(worlds)
     run = Lockstep(worlds, physics, targets=targets, stall=stall, exact_energy=exact_energy,
                    energy=energy, fault=fault, fault_seed=fault_seed)
+    halted = getattr(controller, "halted", None)  # a team that may find it has no way
     while (obs := run.observe()) is not None:
-        run.act(controller(obs))
+        commands = controller(obs)
+        if halted is not None:
+            run.halt(halted())
+        run.act(commands)
         if on_step is not None:
             on_step(run.k, run.lim.max_steps)
     results = run.results()

@@ -130,6 +130,19 @@ def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bo
     return planner.plan(world.layout.start, world.layout.goal)
 
 
+def yardstick(world: World, spacing_m: float = 1.0, headings: int = 32
+              ) -> tuple[Plan | None, float | None]:
+    """The benchmark's yardstick plan (`plan_for`) and the lattice spacing it was made on:
+    where the lattice has no plan, the plan on one of half the spacing and twice the headings
+    (a narrow way the coarser lattice misses); (None, None) where neither has one, a map with
+    no way for the team at all as far as the planner can tell."""
+    for spacing, turns in ((spacing_m, headings), (spacing_m / 2, 2 * headings)):
+        plan = plan_for(world, spacing, turns)
+        if plan is not None:
+            return plan, spacing
+    return None, None
+
+
 def rigid_ratio(world: World) -> float:
     """The yardstick plan's total robot path over the straight lines' (inf without a plan):
     the rigid team's shortest collision-free detour, as the test map's criterion reads it."""
@@ -176,13 +189,14 @@ class ChunkTask:
                   for kind, v in self.items]
         labels = [item_label(item) for item in self.items]
         t0 = time.perf_counter()
-        plans = [plan_for(w, s.spacing_m, s.headings) for w in worlds]
+        made = [yardstick(w, s.spacing_m, s.headings) for w in worlds]
+        plans = [p for p, _ in made]
         plan_s = (time.perf_counter() - t0) / len(worlds)
         priors = [plan_for(w, s.spacing_m, s.headings, prior=True) if s.orbital else None
                   for w in worlds]
-        rows = [{**_map_row(w, p, plan_s), **(_orbital_row(w, q) if s.orbital else {}),
-                 "item": label} for w, p, q, label in zip(worlds, plans, priors, labels,
-                                                          strict=True)]
+        rows = [{**_map_row(w, p, plan_s), "plan_spacing_m": spacing,
+                 **(_orbital_row(w, q) if s.orbital else {}), "item": label}
+                for w, (p, spacing), q, label in zip(worlds, made, priors, labels, strict=True)]
         by_map = {w.scenario.name: p for w, p in zip(worlds, plans, strict=True)}
         by_prior = {w.scenario.name: q for w, q in zip(worlds, priors, strict=True)}
         named = [(name, as_guided(load_controller(source.removeprefix(GUIDED))[0],
@@ -387,7 +401,8 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
     provenance as the run began; default: as it ends)."""
     maps = [r for r in rows if r["controller"] == "map"]
     names = [name for name, _ in settings.controllers] + settings.planner_rows()
-    doc = {"controllers": {name: stats([r for r in rows if r["controller"] == name])
+    planned = {m["map"] for m in maps if m["plan_found"]}
+    doc = {"controllers": {name: stats([r for r in rows if r["controller"] == name], planned)
                            for name in names},
            "common": common_ratios(rows, names),
            "fault": settings.fault, "world": world_record(settings.to_dict()), "maps": len(maps),

@@ -26,9 +26,12 @@ def _median(values: list[Any]) -> float:  # noqa: ANN401
     return float(np.median(arr)) if arr.size else math.nan
 
 
-def stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def stats(rows: list[dict[str, Any]], planned: set[str] | None = None) -> dict[str, Any]:
     """A controller's figures over its rows. Success is the task done within every limit
-    (reached, no collision, tilt below the limit); ratios and energies are over successes."""
+    (reached, no collision, tilt below the limit); ratios and energies are over successes.
+    With ``planned`` (the maps on which the yardstick planner has a plan), "planned" is the
+    success over the rows on those maps, with its interval, and "unplanned" how the rows on
+    the others ended: halted (the team stopped, finding no way) or not."""
     n = len(rows)
 
     def rate(key: str) -> float:
@@ -38,7 +41,16 @@ def stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ratios = np.array([r["ratio_to_planner"] for r in won
                        if r["ratio_to_planner"] is not None], dtype=float)
     successes = len(won)
-    return {
+    split = {}
+    if planned is not None:
+        on = [r for r in rows if r["map"] in planned]
+        off = [r for r in rows if r["map"] not in planned]
+        wins = sum(bool(r["success"]) for r in on)
+        split = {"planned": {"n": len(on), "successes": wins,
+                             "success_ci95": list(wilson(wins, len(on)))},
+                 "unplanned": {"n": len(off),
+                               "halted": sum(r["reason"] == "halted" for r in off)}}
+    return {**split,
         "n": n, "successes": successes, "success_rate": rate("success"),
         "success_ci95": list(wilson(successes, n)),
         "reached": sum(bool(r.get("reached", r["success"])) for r in rows),
@@ -104,11 +116,13 @@ def summary(doc: dict[str, Any]) -> str:
     fault += _world_words(doc.get("world"))
     lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}{fault}), planner "
              f"plans found on {doc['plans_found']}", "",
-             "| controller | success [95% CI] | reached | collision | timeout | "
+             "| controller | success [95% CI] | on maps with a plan [95% CI] | halted, maps "
+             "without | reached | collision | timeout | "
              "tilt over limit | path / planner's (median, p90) | path / planner's, common maps "
              "(median) | energy [kJ] (median) | energy per m [J/m] (median) | internal force "
              "p95 [N] (median) | ends |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | "
+             "--- |"]
     common = doc["common"]
     for name, s in doc["controllers"].items():
         low, high = s["success_ci95"]
@@ -116,8 +130,13 @@ def summary(doc: dict[str, Any]) -> str:
         per_m = s.get("energy_per_m_j_median", math.nan)
         squeeze = s.get("internal_force_p95_n_median", math.nan)
         ends = ", ".join(f"{k} {v}" for k, v in s["ends"].items())
+        on, off = s.get("planned"), s.get("unplanned")
+        split = "- | -" if on is None or off is None else (
+            f"{on['successes']}/{on['n']} [{on['success_ci95'][0]:.2f}, "
+            f"{on['success_ci95'][1]:.2f}] | {off['halted']}/{off['n']}")
         lines.append(f"| {name} | {s['successes']}/{s['n']}, {s['success_rate']:.2f} "
-                     f"[{low:.2f}, {high:.2f}] | {s['reached']} | {s['collision_rate']:.2f} | "
+                     f"[{low:.2f}, {high:.2f}] | {split} | {s['reached']} | "
+                     f"{s['collision_rate']:.2f} | "
                      f"{s['timeout_rate']:.2f} | {s['tilt_violation_rate']:.2f} | "
                      f"{s['ratio_to_planner_median']:.3f}, {s['ratio_to_planner_p90']:.3f} | "
                      f"{common[name]:.3f} | {energy:.1f} | {per_m:.0f} | {squeeze:.0f} | "
@@ -133,7 +152,10 @@ def summary(doc: dict[str, Any]) -> str:
               "stretches the box, testbed.sim.internal). Path ratios: the controller's "
               "total robot path over the plan's (the centralized lattice planner, every "
               "robot more than the collision threshold from obstacles and the map's edge). "
-              "'Common maps' takes the medians over the "
+              "'With a plan': the maps on which that planner has a plan (on the lattice, "
+              "or on one of half its spacing and twice its headings); on the others the "
+              "planner finds no way, and 'halted' counts the episodes that stopped "
+              "themselves, finding none either. 'Common maps' takes the medians over the "
               f"{common['maps']} maps where every controller succeeded. The planner row is "
               "the robots tracking their paths of that plan." + _prior_words(doc), "",
               f"Commit {prov['commit']}, {prov['cpu']}, " + ", ".join(
@@ -163,7 +185,7 @@ def plots(rows: list[dict[str, Any]], names: Sequence[str], out: Path) -> None:
     ax.set_title("successful episodes")
     fig.savefig(out / "ratios.png", dpi=110)
     plt.close(fig)
-    causes = ["success", "collision", "out_of_map", "timeout", "physics"]
+    causes = ["success", "collision", "out_of_map", "timeout", "physics", "halted"]
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     bottom = np.zeros(len(names))
     for cause in causes:
