@@ -45,3 +45,51 @@ def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
     assert nothing.endswith("| -, 1.030 | - | - | 28 | - |")  # none (JSON null) and NaN
     assert text.index("| gfs-guided") < text.index("| apf")  # the run's order
     assert "10 maps, a plan on 10, common maps 9; 200 s of episodes; commit abcdef0" in text
+
+
+def _orbital(k: float, planned: int, halted: int) -> dict:
+    doc = _doc()
+    doc["world"] = {"kind": "orbital", "rock_abundance": k, "detect_m": 1.5,
+                    "sensing_range_m": 10.0}
+    doc["plans_found"] = 8
+    for name, s in doc["controllers"].items():
+        won = planned if name == "gfs-guided" else 0
+        s.update(planned={"n": 8, "successes": won, "success_ci95": [0.5, 0.9]},
+                 unplanned={"n": 2, "halted": halted})
+        s["ends"] = {"collision": 1, "halted": halted, "timeout, trapped": 1,
+                     "success": won}
+    doc["controllers"]["planner"] = {**doc["controllers"]["apf"],
+                                     "planned": {"n": 8, "successes": 6,
+                                                 "success_ci95": [0.4, 0.9]}}
+    return doc
+
+
+def test_orbital_runs_have_their_own_table_and_an_abundance_table(tmp_path) -> None:
+    """An orbital run's table has success on the maps with a plan and halts on the rest;
+    several runs in one block make one row each, by abundance."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tables", REPO / "bench" / "tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    text = tables.table(_orbital(0.07, 7, 2))
+    assert text.splitlines()[0] == tables.ORBITAL_HEADER
+    row = next(line for line in text.splitlines() if line.startswith("| gfs-guided"))
+    assert row == ("| gfs-guided | 9/10 [0.60, 0.98] | 7/8 [0.50, 0.90] | 2/2 | 1 | 1 | 1 | "
+                   "1.004 | 2.30 | 250 |")
+    dirs = []
+    for k, won in ((0.2, 3), (0.05, 8)):
+        d = tmp_path / f"k{k}"
+        d.mkdir()
+        (d / "benchmark.json").write_text(json.dumps(_orbital(k, won, 1)))
+        dirs.append(d)
+    md = tmp_path / "B.md"
+    md.write_text("<!-- table: k -->\n<!-- /table -->\n")
+    runs = tables.parse_runs([f"k={dirs[0]},{dirs[1]}"])
+    out, done = tables.rewrite(md.read_text(), runs)
+    assert done == ["k"]
+    lines = [line for line in out.splitlines() if line.startswith("| 0.")]
+    assert lines == ["| 0.05 | 8/10 | gfs-guided | 8/8 [0.50, 0.90] | 1/2 | 1 | 1 | "
+                     "6/8 [0.40, 0.90] | - |",
+                     "| 0.2 | 8/10 | gfs-guided | 3/8 [0.50, 0.90] | 1/2 | 1 | 1 | "
+                     "6/8 [0.40, 0.90] | - |"]

@@ -251,3 +251,51 @@ def test_the_re_planners_surface_widens_the_sensed_bumps() -> None:
         assert (z == 0.1).sum() == cells and z[30, 30] == 0.1 and z[31, 31] == 0.0
     assert replanning_of({"clearance_extra_m": 0.2, "bump_widen_m": 0.5}) == Replanning(
         clearance_extra_m=0.2, bump_widen_m=0.5)
+
+
+@pytest.fixture
+def hidden_wall(write_scenario, flat_doc):
+    """The flat 30 m map with a wall right across it between start and target, which its
+    prior lacks: there is no way at all."""
+    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
+                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
+    flat_doc["prior"] = dict(flat_doc["terrain"])
+    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
+        {"shape": "rect", "center": [15.0, 15.0], "size": [1.0, 40.0], "height_m": 1.0}]}
+    flat_doc["sensing"] = {"range_m": 8.0}
+    return build_world(load_scenario(write_scenario(flat_doc)))
+
+
+def test_a_team_with_no_way_to_its_goal_halts_short_of_what_blocks_it(hidden_wall) -> None:
+    """Sensing the wall as it goes (re-planning round the part it knows, then to the goal),
+    the team finds no way round once it knows the wall from edge to edge (not even on the
+    finer lattice), and stops itself: the episode ends "halted", well clear of the wall."""
+    result = run_episode(hidden_wall, _guided(Replanning()), "kinematic")
+    m = episode_metrics(result, hidden_wall)
+    assert result.reason == "halted" and not m.success and not m.collided
+    assert result.time_s < 20.0 and m.min_obstacle_distance_m > 2.0
+    assert any("no way to the goal on the shared map, halted" in e for e in m.link["events"])
+    assert np.abs(result.commands[-1]).max() == 0.0  # a halted team's last command: none
+
+
+def test_a_team_that_cannot_rejoin_its_plan_plans_to_the_goal(hidden_rock, monkeypatch
+                                                                ) -> None:
+    """Where no stretch rejoins the old plan (here: the planner finds none but to the goal),
+    the team plans from where it is to its goal, and still gets there."""
+    import testbed.control.replanning as replanning
+
+    real = replanning.plan_between
+    goal = np.array([hidden_rock.layout.goal.x, hidden_rock.layout.goal.y])
+    calls = []
+
+    def only_to_the_goal(tmap, ground, offsets, start, to, *args):  # noqa: ANN001, ANN202
+        calls.append(np.hypot(*(to[:2] - goal)) < 1e-9)
+        return real(tmap, ground, offsets, start, to, *args) if calls[-1] else None
+
+    monkeypatch.setattr(replanning, "plan_between", only_to_the_goal)
+    result = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
+    m = episode_metrics(result, hidden_rock)
+    assert m.success, m.end_note()
+    assert any(e.endswith("to the goal: re-planned " + e.split()[-2] + " poses")
+               for e in m.link["events"])
+    assert False in calls and True in calls and m.min_obstacle_distance_m > 1.0

@@ -329,3 +329,29 @@ def test_attitude_of_a_zero_quaternion_is_nan() -> None:
 
     rpy = quat_to_rpy(np.array([[1.0, 0, 0, 0], [0.0, 0, 0, 0], [np.nan, 0, 0, 1]]))
     assert np.allclose(rpy[0], 0.0) and np.isnan(rpy[1:]).all()
+
+
+def test_a_controller_that_halts_an_episode_ends_it_there(flat_world) -> None:
+    """A controller's ``halted()`` ends those episodes at that control step as "halted" (that
+    step's commands not applied); the batch's other episodes run on as they would alone."""
+
+    class HaltsFirst:
+        name = "halts"
+
+        def __init__(self) -> None:
+            self.apf, self.calls = APFController(), 0
+
+        def __call__(self, obs):  # noqa: ANN001, ANN204
+            self.calls += 1
+            return self.apf(obs)
+
+        def halted(self) -> list[int]:
+            return [0] if self.calls >= 30 else []
+
+    halted, other = run_episodes([flat_world, flat_world], HaltsFirst(), "kinematic")
+    alone = run_episode(flat_world, APFController(), "kinematic")
+    assert halted.reason == "halted" and halted.time_s == pytest.approx(2.9)
+    np.testing.assert_array_equal(halted.robot_pos, alone.robot_pos[:30])
+    np.testing.assert_array_equal(halted.commands[-1], 0.0)
+    assert other.reason == alone.reason == "success"
+    np.testing.assert_array_equal(other.robot_pos, alone.robot_pos)

@@ -100,6 +100,41 @@ def test_energy_medians_are_over_successes_and_reached_is_its_own_count() -> Non
     assert s["ratio_to_planner_median"] == pytest.approx(1.05)
 
 
+def test_success_on_maps_with_a_plan_and_halts_on_the_others_are_counted_apart() -> None:
+    """Of four maps two have a plan: success 1 of those 2; of the two without, one episode
+    halted and one collided; without the maps, no split."""
+    rows = [_r("a", "m1", True, 1.0, 1.0), _r("a", "m2", False, 0.0, 1.0),
+            {**_r("a", "m3", False, 0.0, 1.0), "reason": "halted"},
+            {**_r("a", "m4", False, 0.0, 1.0), "reason": "collision", "collided": True}]
+    s = stats(rows, {"m1", "m2"})
+    assert s["planned"] == {"n": 2, "successes": 1, "success_ci95": list(wilson(1, 2))}
+    assert s["unplanned"] == {"n": 2, "halted": 1}
+    assert s["successes"] == 1 and s["ends"]["halted"] == 1
+    assert "planned" not in stats(rows)
+
+
+def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, monkeypatch
+                                                       ) -> None:
+    """Where the lattice has no plan, the yardstick is the plan on half its spacing and twice
+    its headings, with that spacing; where neither has one, none."""
+    import testbed.results.benchmark as bench
+    from testbed.scenario.load import load_scenario
+    from testbed.sim.world import build_world
+
+    flat_world = build_world(load_scenario(write_scenario(flat_doc)))
+    real, asked = bench.plan_for, []
+
+    def coarse_fails(world, spacing_m=1.0, headings=32, prior=False):  # noqa: ANN001, ANN202
+        asked.append((spacing_m, headings))
+        return None if spacing_m == 1.0 else real(world, spacing_m, headings, prior)
+
+    monkeypatch.setattr(bench, "plan_for", coarse_fails)
+    plan, spacing = bench.yardstick(flat_world, 1.0, 16)
+    assert plan is not None and spacing == 0.5 and asked == [(1.0, 16), (0.5, 32)]
+    monkeypatch.setattr(bench, "plan_for", lambda *a, **k: None)
+    assert bench.yardstick(flat_world) == (None, None)
+
+
 def test_common_ratios_take_only_the_maps_every_controller_succeeded_on() -> None:
     rows = [_r("a", "m1", True, 1.00, 1.0), _r("a", "m2", True, 1.20, 1.0),
             _r("a", "m3", True, 1.40, 1.0),

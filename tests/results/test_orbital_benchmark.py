@@ -79,6 +79,9 @@ def test_orbital_rows_have_the_prior_planner_and_the_oracle(orbital_run: Path) -
     text = (orbital_run / "summary.md").read_text()
     assert "orbital world: rocks k = 0.07, those under 1.5 m unmapped, sensing 10 m" in text
     assert "| planner-prior |" in text and "| planner |" in text
+    assert "on maps with a plan [95% CI] | halted, maps without |" in text
+    assert doc["controllers"][PLANNER]["planned"]["n"] == 2  # both maps have a plan
+    assert doc["controllers"]["apf"]["unplanned"] == {"n": 0, "halted": 0}
     rows = read_rows(orbital_run)
     maps = {r["map"]: r for r in rows if r["controller"] == "map"}
     assert set(maps) == {"gen-7", "gen-8"}
@@ -88,7 +91,7 @@ def test_orbital_rows_have_the_prior_planner_and_the_oracle(orbital_run: Path) -
         assert m["rocks"] == len(world.rocks) > 0
         assert m["unmapped_rocks"] == len(world.unmapped_rocks)
         assert m["obstacle_share"] > m["prior_obstacle_share"] > 0  # the rocks' footprints
-        assert m["plan_found"] and m["prior_plan_found"]
+        assert m["plan_found"] and m["prior_plan_found"] and m["plan_spacing_m"] == 1.0
         assert m["plan_length_m"] == pytest.approx(plan_for(world, headings=16).length_m)
         assert m["prior_plan_length_m"] == pytest.approx(
             plan_for(world, headings=16, prior=True).length_m)

@@ -259,6 +259,7 @@ class Lockstep:
         cmd[rows] = cap_speed(raw, self.lim.vmax[rows, None])
         if self.inject is not None:
             cmd[rows] = self.inject.act(cmd[rows], rows, k)
+        cmd[~h.active] = 0.0  # an episode halted at this step (`halt`) moves no more
         h.cmd[k] = cmd
         self.state = self.backend.step(cmd, h.active)
         self.live = rows
