@@ -39,8 +39,8 @@ from testbed._cli import (
     scenario_argument,
 )
 from testbed.errors import TestbedError
-from testbed.results.benchmark import rigid_ratio
 from testbed.results.paper import PAPER, paper_ratio
+from testbed.results.yardstick import rigid_ratio
 from testbed.scenario.load import load_scenario
 from testbed.scenario.reachability import check_scenario_map
 from testbed.scenario.spec import FbmSpec

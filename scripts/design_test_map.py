@@ -12,7 +12,7 @@ from the other two lines:
   offset is sized (at 0 offset even the smallest disc detours more than the band allows).
 
 Each size is found by bisection on the rigid team's lattice-plan detour
-(`testbed.results.benchmark.rigid_ratio`: every robot more than the collision threshold from
+(`testbed.results.yardstick.rigid_ratio`: every robot more than the collision threshold from
 obstacles and the map's edge, the turn included), aiming at about the middle of the band of
 the criterion (0.4-0.9 times the paper's detour). No controller takes part. The sizes the scenario
 files hold were picked from the bisection's trace and rounded (22.0 m, 2.75 m, 0.7 m);
@@ -28,8 +28,8 @@ import dataclasses
 
 from testbed._cli import ArgParser, int_at_least, run_cli
 from testbed._repo import scenarios_dir
-from testbed.results.benchmark import rigid_ratio
 from testbed.results.paper import paper_ratio
+from testbed.results.yardstick import rigid_ratio
 from testbed.scenario.load import load_scenario
 from testbed.scenario.spec import FbmSpec, Feature
 from testbed.sim.world import build_world

@@ -11,11 +11,11 @@ from testbed import benchmark as benchmark_cli
 from testbed.errors import RunError
 from testbed.results.benchmark import (
     BenchmarkSettings,
-    plan_for,
     read_rows,
     run_benchmark,
 )
 from testbed.results.benchmark_tables import common_ratios, stats, wilson
+from testbed.results.yardstick import plan_for
 from testbed.training.executors import SerialExecutor
 
 from _support import one_line
@@ -117,7 +117,7 @@ def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, m
                                                        ) -> None:
     """Where the lattice has no plan, the yardstick is the plan on half its spacing and twice
     its headings, with that spacing; where neither has one, none."""
-    import testbed.results.benchmark as bench
+    import testbed.results.yardstick as bench
     from testbed.scenario.load import load_scenario
     from testbed.sim.world import build_world
 

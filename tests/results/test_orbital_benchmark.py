@@ -15,10 +15,10 @@ from testbed.results.benchmark import (
     SETTINGS,
     BenchmarkSettings,
     _check_settings,
-    plan_for,
     read_rows,
     run_benchmark,
 )
+from testbed.results.yardstick import plan_for
 from testbed.scenario.generate import (
     ORBITAL_DETECT_M,
     generate,

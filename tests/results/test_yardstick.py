@@ -9,7 +9,8 @@ from testbed.control.apf import APFController
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episodes
 from testbed.planning.follow import PlanFollower, TimedPath
-from testbed.results.benchmark import PLAN_SPEED_MPS, plan_for
+from testbed.results.benchmark import PLAN_SPEED_MPS
+from testbed.results.yardstick import plan_for
 
 SHORTEST = 0.99  # a successful path over the yardstick's, at least
 

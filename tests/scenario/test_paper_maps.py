@@ -79,7 +79,7 @@ def test_the_rigid_detour_is_in_the_band_of_the_paper_detour(name: str) -> None:
     """The test map's criterion: the rigid team's shortest collision-free motion
     (the lattice plan, every robot more than the 1 m threshold from obstacles and the edge)
     detours 0.4 to 0.9 times what the paper's controller did."""
-    from testbed.results.benchmark import rigid_ratio
+    from testbed.results.yardstick import rigid_ratio
 
     ratio = rigid_ratio(_world(name))
     assert math.isfinite(ratio), "no plan"
