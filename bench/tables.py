@@ -86,10 +86,10 @@ def abundance_table(docs: list[dict]) -> str:
             f"{_ended(s, 'timeout')} | "
             f"{'-' if oracle is None else _split(oracle)[0]} | "
             f"{'-' if blind is None else _split(blind)[0]} |")
-    prov = docs[0]["provenance"]
+    commits = sorted({d["provenance"]["commit"][:7] for d in docs})
     wall = sum(s["wall_s"] for d in docs for s in d["controllers"].values())
-    return "\n".join(lines) + (f"\n\n{wall:,.0f} s of episodes; commit {prov['commit'][:7]}, "
-                               f"{prov['cpu']}.\n")
+    return "\n".join(lines) + (f"\n\n{wall:,.0f} s of episodes; commit "
+                               f"{', '.join(commits)}, {docs[0]['provenance']['cpu']}.\n")
 
 
 def _order(doc: dict) -> list[str]:
