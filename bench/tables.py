@@ -87,7 +87,7 @@ def abundance_table(docs: list[dict]) -> str:
             f"{'-' if oracle is None else _split(oracle)[0]} | "
             f"{'-' if blind is None else _split(blind)[0]} |")
     commits = sorted({d["provenance"]["commit"][:7] for d in docs})
-    wall = sum(s["wall_s"] for d in docs for s in d["controllers"].values())
+    wall = sum(_wall(d) for d in docs)
     return "\n".join(lines) + (f"\n\n{wall:,.0f} s of episodes; commit "
                                f"{', '.join(commits)}, {docs[0]['provenance']['cpu']}.\n")
 
@@ -99,9 +99,14 @@ def _order(doc: dict) -> list[str]:
     return [*names, *sorted(set(doc["controllers"]) - set(names))]
 
 
+def _wall(doc: dict) -> float:
+    """The run's wall time of episodes, every controller's, in [s]."""
+    return sum(s["wall_s"] for s in doc["controllers"].values())
+
+
 def _footer(doc: dict) -> str:
     prov = doc["provenance"]
-    wall = sum(s["wall_s"] for s in doc["controllers"].values())
+    wall = _wall(doc)
     return (f"\n{doc['maps']} maps, a plan on {doc['plans_found']}, common maps "
             f"{doc['common']['maps']}; {wall:,.0f} s of episodes; commit {prov['commit'][:7]}, "
             f"{prov['cpu']}.\n")
@@ -116,11 +121,9 @@ def table(doc: dict) -> str:
     for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]
-        ends = s["ends"]
         lines.append(
             f"| {name} | {s['successes']}/{s['n']} [{low:.2f}, {high:.2f}] | {s['reached']} | "
-            f"{sum(v for k, v in ends.items() if k.startswith(('collision', 'out_of_map')))} | "
-            f"{sum(v for k, v in ends.items() if k.startswith('timeout'))} | "
+            f"{_ended(s, 'collision', 'out_of_map')} | {_ended(s, 'timeout')} | "
             f"{round(s['tilt_violation_rate'] * s['n'])} | "
             f"{_num(s['ratio_to_planner_median'], '.3f')}, "
             f"{_num(s['ratio_to_planner_p90'], '.3f')} | {_num(doc['common'][name], '.3f')} | "
