@@ -9,11 +9,11 @@ import math
 import os
 import pickle
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from testbed.errors import CheckpointError, OutputError
+from testbed.errors import CheckpointError, OutputError, RunError
 
 __all__ = [
     "NUMPY_PICKLE_GLOBALS",
@@ -25,6 +25,7 @@ __all__ = [
     "load_pickle",
     "prepare_out_dir",
     "prepare_out_file",
+    "run_lock",
 ]
 
 _DEFAULT_MODE = 0o644
@@ -223,3 +224,20 @@ def prepare_out_file(path: Path, suffixes: tuple[str, ...]) -> Path:
         raise OutputError(f"{path}: output file must end in {' or '.join(suffixes)}")
     prepare_out_dir(path.parent if str(path.parent) else Path(os.curdir))
     return path
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: Path) -> Iterator[None]:
+    """Hold an exclusive lock on a run directory (one training run at a time in it)."""
+    import fcntl
+
+    fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise RunError(f"{run_dir}: another training run is using this directory"
+                           ) from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock

@@ -93,6 +93,14 @@ def _parser() -> ArgParser:
                    help="the orbital maps' rock abundance (Golombek & Rapp's k; default 0.07)")
     p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",
                    help="the orbital maps' sensing range of each robot (default 10)")
+    p.add_argument("--replanning", action="append", default=[], metavar="NAME=VALUE",
+                   help="change how a guided run's episodes re-plan as their robots learn the "
+                        "ground (repeatable; e.g. clearance_extra_m=0.3; see "
+                        "testbed.control.replanning.Replanning), or none: not at all; by "
+                        "default they re-plan on the orbital world, as the shipped re-planning "
+                        "controller does (clearance_extra_m=0.2, bump_widen_m=0.5), and the "
+                        "controller file re-plans too; on the orbital world only maps with a "
+                        "way for the team (the benchmark's yardstick plan) are trained on")
     p.add_argument("--resume", type=path_arg, default=None, metavar="RUN_DIR",
                    help="continue the run in RUN_DIR (with its own settings; --generations, "
                         "--stall and --chunk may change)")
@@ -118,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             penalties=tuple(args.penalty), guidance=tuple(args.guidance),
             run_guidance=tuple(args.run_guidance), world=args.world,
             rock_abundance=args.rock_abundance, sensing_range_m=args.sensing_range,
-            resume=args.resume,
+            replanning=tuple(args.replanning), resume=args.resume,
             out=args.out)
         # a polite kill (SIGTERM, as from a cluster's scheduler) stops like Ctrl-C: the workers
         # are shut down and the last checkpoint stays valid

@@ -339,7 +339,7 @@ def test_an_orbital_run_trains_on_rock_fields_and_records_them(tmp_path: Path,
 
     out = tmp_path / "orbital"
     assert _guided(out, 1, "--world", "orbital", "--rock-abundance", "0.1",
-                   "--sensing-range", "8") == 0
+                   "--sensing-range", "8", "--replanning", "none") == 0
     maps = sorted((out / "maps").glob("gen-*.toml"))
     assert len(maps) == 4
     for path in maps:

@@ -327,9 +327,9 @@ def test_a_new_run_does_not_overwrite_a_run(small: Path, tmp_path: Path, capsys)
 def test_one_run_at_a_time_in_a_directory(small: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
     out.mkdir()
-    from testbed.training.run import _run_lock
+    from testbed._io import run_lock
 
-    with _run_lock(out):  # as if another process were training there
+    with run_lock(out):  # as if another process were training there
         assert _cli(small, out) == 2
     assert "another training run is using" in capsys.readouterr().err
     assert _cli(small, out) == 0

@@ -27,7 +27,10 @@ so a little shorter than the plan's own length), so a path as long as the plan s
 and the penalty terms of one map together add at most ``map_cap`` plan lengths. A guided
 objective (``guidance`` set) steers each robot along its path of its map's plan
 (`testbed.control.guided`); the plans are computed once, in the parent, and read by every
-worker from ``guides`` (an .npz file).
+worker from ``guides`` (an .npz file). A re-planning objective (``replanning`` set, the
+orbital world's) starts each team on its prior's plan and lets it re-plan as it learns the
+ground, as the shipped re-planning controller does; its terms are still measured in the
+stored plan's lengths.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from testbed._io import atomic_write_bytes
 from testbed.control.genome import Universes
 from testbed.control.gfs import GFSController
 from testbed.control.guided import SPACING_M, RobotPaths, heeding, steer
+from testbed.control.replanning import Replanning, ReplanningGFS
 from testbed.episodes.metrics import path_lengths
 from testbed.episodes.result import EpisodeResult, StallRule
 from testbed.episodes.runner import run_episodes
@@ -246,6 +250,9 @@ class TrainingObjective:
             needed with ``guidance`` or ``map_cap``.
         map_cap: Per-map terms in plan lengths, each map's penalties capped at this many
             (None: the plain sums in metres, the paper's fitness).
+        replanning: With ``guidance``, every team re-plans as its robots learn the ground
+            (`testbed.control.replanning`: the orbital world's controller), its first plan
+            made on its map's prior; None: it follows the stored plan.
     """
 
     scenarios: tuple[str, ...]
@@ -256,10 +263,13 @@ class TrainingObjective:
     guidance: Guidance | None = None
     guides: str | None = None
     map_cap: float | None = None
+    replanning: Replanning | None = None
 
     def __post_init__(self) -> None:
         if (self.guidance is not None or self.map_cap is not None) and self.guides is None:
             raise ValueError("a guided or per-map objective needs its guides (write_guides)")
+        if self.replanning is not None and self.guidance is None:
+            raise ValueError("a re-planning objective needs a guidance (a guided GFS)")
 
     def _paths(self) -> list[RobotPaths]:
         return _guides(self.guides, self.scenarios)  # type: ignore[arg-type]
@@ -289,7 +299,9 @@ class TrainingObjective:
         for group in _batch_groups(worlds):
             batch = [worlds[j] for _ in range(n_g) for j in group]
             ctrl = GFSController(np.repeat(g, len(group), axis=0), self.universes)
-            if self.guidance is not None:
+            if self.replanning is not None:
+                ctrl = ReplanningGFS(ctrl, self.guidance, batch, self.replanning)
+            elif self.guidance is not None:
                 gd = self.guidance
                 paths = self._paths() if gd.heed_below_plan_m is None else \
                     _heeding(self.guides, self.scenarios, worlds)  # type: ignore[arg-type]

@@ -13,16 +13,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from testbed import _repo
-from testbed._io import atomic_write_json, prepare_out_dir
+from testbed._io import atomic_write_json, prepare_out_dir, run_lock
+from testbed.control.replanning import Replanning, replanning_of
 from testbed.errors import RunError, SettingError
 from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario
@@ -39,8 +37,13 @@ from testbed.training.fitness import (
 from testbed.training.ga.config import GAConfig
 from testbed.training.ga.loop import PHYSICS_SEEN, run_ga
 from testbed.training.outputs import stage_outputs, write_outputs
-from testbed.training.steering import parse_guidance, run_guidance
-from testbed.training.worlds import orbital_maps
+from testbed.training.steering import (
+    parse_guidance,
+    parse_replanning,
+    replanning_record,
+    run_guidance,
+)
+from testbed.training.worlds import admitted_seeds, orbital_maps
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
@@ -48,7 +51,8 @@ INITS = ("expert", "random")  # the first generation: seeded with the expert gen
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
-                 "mode", "maps", "guidance", "run_guidance")
+                 "mode", "maps", "guidance", "run_guidance", "replanning", "rock_abundance",
+                 "sensing_range_m")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
 MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
 # a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
@@ -91,6 +95,10 @@ class TrainSettings:
             `testbed.scenario.generate.orbital_doc`).
         rock_abundance: The orbital maps' rock abundance k (default 0.07).
         sensing_range_m: The orbital maps' sensing range in [m] (default 10).
+        replanning: ``NAME=VALUE`` changes of how a guided run's episodes re-plan, or
+            ``none`` (`testbed.training.steering.parse_replanning`: by default they re-plan on
+            the orbital world, as the shipped re-planning controller does, and not on the
+            known world).
         resume: Continue the run in this directory (only generations, stall and chunk_size
             may change).
         out: A new run's directory (default runs/default).
@@ -116,6 +124,7 @@ class TrainSettings:
     world: str = "known"
     rock_abundance: float | None = None
     sensing_range_m: float | None = None
+    replanning: tuple[str, ...] = ()
     resume: Path | None = None
     out: Path | None = None
     progress: bool = True
@@ -142,6 +151,7 @@ class _Run:
     stages: tuple[tuple[tuple[int, ...], int], ...] = field(default=())
     file_guidance: Guidance | None = None  # what its controller file steers with, if not that
     world: dict[str, Any] | None = None  # the orbital world of its maps: k and the range
+    replanning: Replanning | None = None  # how its episodes re-plan (None: they do not)
 
     def steers(self) -> Guidance | None:
         """The guidance of the run's controller files (None: a reactive GFS)."""
@@ -162,24 +172,8 @@ class _Run:
                 else self.file_guidance.to_dict(),
                 "stages": [[list(i), g] for i, g in self.stages],
                 "world": {"kind": "known"} if self.world is None else
-                {"kind": "orbital", **self.world}}
-
-
-@contextmanager
-def _run_lock(run_dir: Path) -> Iterator[None]:
-    """Hold an exclusive lock on a run directory (one training run at a time in it)."""
-    import fcntl
-
-    fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise RunError(f"{run_dir}: another training run is using this directory"
-                           ) from None
-        yield
-    finally:
-        os.close(fd)  # releases the lock
+                {"kind": "orbital", **self.world},
+                "replanning": replanning_record(self.replanning)}
 
 
 def train(settings: TrainSettings) -> Path:
@@ -201,7 +195,7 @@ def train(settings: TrainSettings) -> Path:
     if resume and not (run_dir / RUN_FILE).exists():
         raise RunError(f"{run_dir}: no training run to resume (no {RUN_FILE})")
     prepare_out_dir(run_dir)
-    with _run_lock(run_dir):
+    with run_lock(run_dir):
         run = _resumed(settings, run_dir / RUN_FILE) if resume else _new(settings, run_dir)
         return _train_locked(settings, run, run_dir, resume)
 
@@ -246,7 +240,8 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
         for flag, asked in (("guidance", settings.guidance), ("run-guidance",
                                                               settings.run_guidance),
                             ("penalty tracking_per_m", penalties.tracking_per_m > 0),
-                            ("world orbital", settings.world != "known")):
+                            ("world orbital", settings.world != "known"),
+                            ("replanning", settings.replanning)):
             if asked:
                 raise SettingError(f"--{flag} is for a guided run (--mode guided)")
         return _Run(given, physics, settings.init or "expert", penalties, config)
@@ -254,9 +249,10 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
     world = orbital_maps(settings.world, settings.rock_abundance, settings.sensing_range_m)
-    seeds = tuple(range(TRAINING_SEED, TRAINING_SEED + n_maps))
+    replanning = parse_replanning(settings.replanning, world is not None)
     if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
         raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
+    seeds = admitted_seeds(TRAINING_SEED, n_maps, settings.map_size_m, world)
     scenarios = given + write_training_maps(
         seeds, run_dir / MAPS_DIR, settings.map_size_m,
         None if world is None else (world["rock_abundance"], world["sensing_range_m"]))
@@ -264,7 +260,8 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
     return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
-                seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world)
+                seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world,
+                replanning)
 
 
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
@@ -292,6 +289,8 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         world = None if kept.get("kind", "known") == "known" else {
             "rock_abundance": float(kept["rock_abundance"]),
             "sensing_range_m": float(kept["sensing_range_m"])}
+        replanning = None if stored.get("replanning") is None else replanning_of(
+            stored["replanning"])
         stages = tuple((tuple(int(i) for i in idx), int(g))
                        for idx, g in stored.get("stages", []))
         if any(not idx or min(idx) < 0 or max(idx) >= len(stored["scenarios"])
@@ -325,7 +324,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stages = (*stages[:-1], (stages[-1][0], max(0, config.generations - done)))
     return _Run(scenarios, physics, init, penalties, config, mode,
                 tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages,
-                steers, world)
+                steers, world, replanning)
 
 
 def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingObjective:
@@ -334,6 +333,7 @@ def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingOb
     return TrainingObjective(scenario_paths([run.scenarios[i] for i in indices]),
                              physics=run.physics, penalties=run.penalties,
                              guidance=run.guidance, map_cap=run.map_cap,
+                             replanning=run.replanning,
                              guides=str(run_dir / GUIDES_FILE) if per_map else None)
 
 

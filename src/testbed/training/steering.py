@@ -23,9 +23,14 @@ from __future__ import annotations
 from dataclasses import fields, replace
 from typing import Any
 
+from testbed.control.replanning import Replanning, replanning_of
 from testbed.errors import SettingError
 from testbed.planning.guide import Guidance
 from testbed.training.fitness import name_values
+
+# how a guided run's episodes on the orbital world re-plan unless --replanning says otherwise:
+# as the shipped re-planning controller does (models/controller_guided_replanning.json)
+ORBITAL_REPLANNING: dict[str, float] = {"clearance_extra_m": 0.2, "bump_widen_m": 0.5}
 
 # the run-time rules a guided run's controller file switches on where its training left them off
 RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": True,
@@ -91,3 +96,33 @@ def run_guidance(trained: Guidance, items: tuple[str, ...] | list[str] = ()) -> 
         return replace(trained, **values)  # checked as a new Guidance is
     except ValueError as exc:
         raise SettingError(f"--run-guidance: {exc}") from None
+
+
+def parse_replanning(items: tuple[str, ...] | list[str], orbital: bool) -> Replanning | None:
+    """How a guided run's training episodes re-plan (`testbed.control.replanning`): on the
+    orbital world by default as `ORBITAL_REPLANNING`, on the known world not at all; ``NAME=VALUE``
+    items (NAME a number of `Replanning`) change those settings and make a known-world run
+    re-plan too; the single item ``none`` trains without re-planning.
+
+    Raises:
+        SettingError: For an unknown name, a bad value, or ``none`` beside other items.
+    """
+    if any(i.strip().lower() == "none" for i in items):
+        if len(items) > 1:
+            raise SettingError("--replanning none cannot go with NAME=VALUE changes")
+        return None
+    if not items and not orbital:
+        return None
+    valid = [f.name for f in fields(Replanning) if f.name != "link"]
+    try:
+        return replanning_of({**ORBITAL_REPLANNING, **name_values("replanning", items, valid)})
+    except ValueError as exc:
+        raise SettingError(f"--replanning: {exc}") from None
+
+
+def replanning_record(replanning: Replanning | None) -> dict[str, Any] | None:
+    """A `Replanning` as a controller file's and run.json's ``replanning`` object (its
+    numbers; the link is the default one, which the file's reader gives it again)."""
+    if replanning is None:
+        return None
+    return {f.name: getattr(replanning, f.name) for f in fields(Replanning) if f.name != "link"}
