@@ -85,10 +85,11 @@ def _parser() -> ArgParser:
                         "heed_below_plan_m=0.05, lookahead_on_plan=true, rigid=true and "
                         "share_avoidance=true where the training left them off "
                         "(testbed.training.steering)")
-    p.add_argument("--world", choices=("known", "orbital"), default="known",
+    p.add_argument("--world", choices=("known", "orbital"), default=None,
                    help="known: the generated maps as they are; orbital: each with the "
                         "benchmark's orbital rock field on its truth (the rocks under 1.5 m "
-                        "off the prior the plans are made on) and a finite sensing range")
+                        "off the prior the plans are made on) and a finite sensing range "
+                        "(default: known)")
     p.add_argument("--rock-abundance", type=fraction, default=None, metavar="K",
                    help="the orbital maps' rock abundance (Golombek & Rapp's k; default 0.07)")
     p.add_argument("--sensing-range", type=positive_float, default=None, metavar="METRES",

@@ -110,8 +110,10 @@ def test_an_orbital_run_re_plans_and_its_file_does_too(tmp_path: Path, capsys) -
     assert isinstance(ctrl, GuidedController) and ctrl.replanning == expected
     run = json.loads((out / "run.json").read_text())["settings"]
     assert run["replanning"] == doc["replanning"]
-    assert train_cli.main(["--resume", str(out), "--replanning", "none"]) == 2
-    assert "--replanning cannot change" in capsys.readouterr().err
+    for flag, value in (("--replanning", "none"), ("--world", "known"),
+                        ("--rock-abundance", "0.1")):
+        assert train_cli.main(["--resume", str(out), flag, value]) == 2
+        assert f"{flag} cannot change" in capsys.readouterr().err
     for extra, fragment in ((["--replanning", "stall_s=-2"], ">= 0"),
                             (["--replanning", "none", "--replanning", "stall_s=2"],
                              "cannot go with"),

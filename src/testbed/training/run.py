@@ -51,8 +51,8 @@ INITS = ("expert", "random")  # the first generation: seeded with the expert gen
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
-                 "mode", "maps", "guidance", "run_guidance", "replanning", "rock_abundance",
-                 "sensing_range_m")
+                 "mode", "maps", "guidance", "run_guidance", "world", "replanning",
+                 "rock_abundance", "sensing_range_m")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
 MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
 # a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
@@ -121,7 +121,7 @@ class TrainSettings:
     penalties: tuple[str, ...] = ()
     guidance: tuple[str, ...] = ()
     run_guidance: tuple[str, ...] = ()
-    world: str = "known"
+    world: str | None = None
     rock_abundance: float | None = None
     sensing_range_m: float | None = None
     replanning: tuple[str, ...] = ()
@@ -240,7 +240,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
         for flag, asked in (("guidance", settings.guidance), ("run-guidance",
                                                               settings.run_guidance),
                             ("penalty tracking_per_m", penalties.tracking_per_m > 0),
-                            ("world orbital", settings.world != "known"),
+                            ("world orbital", settings.world not in (None, "known")),
                             ("replanning", settings.replanning)):
             if asked:
                 raise SettingError(f"--{flag} is for a guided run (--mode guided)")
@@ -248,7 +248,8 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     steers = run_guidance(guidance, settings.run_guidance)  # refused before any map is made
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
-    world = orbital_maps(settings.world, settings.rock_abundance, settings.sensing_range_m)
+    world = orbital_maps(settings.world or "known", settings.rock_abundance,
+                         settings.sensing_range_m)
     replanning = parse_replanning(settings.replanning, world is not None)
     if not (math.isfinite(settings.map_size_m) and settings.map_size_m >= 20):
         raise SettingError(f"--map-size {settings.map_size_m:g}: must be at least 20 m")
