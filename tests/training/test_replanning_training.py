@@ -65,32 +65,48 @@ def test_the_replanning_settings_of_a_run() -> None:
     asked = parse_replanning(("clearance_extra_m=0.4", "stall-s=5"), orbital=False)
     assert asked == Replanning(**{**ORBITAL_REPLANNING, "clearance_extra_m": 0.4,
                                   "stall_s": 5.0})
-    for items, fragment in ((("none", "stall_s=5"), "cannot go with"),
-                            (("link=1",), "NAME one of"), (("stall_s=-1",), ">= 0"),
-                            (("rejoin_m=x",), "not a number")):
-        with pytest.raises(SettingError, match=fragment):
+    for items, fragment in ((("none", "stall_s=5"), "none cannot go with NAME=VALUE"),
+                            (("link=1",), "'link=1': expected NAME=VALUE"),
+                            (("stall_s=-1",), "'stall_s=-1': the value must be"),
+                            (("rejoin_m=x",), "'x' is not a number")):
+        with pytest.raises(SettingError, match=f"^--replanning .*{fragment}"):
             parse_replanning(items, orbital=True)
 
 
-def test_only_orbital_maps_with_a_way_are_admitted(monkeypatch) -> None:  # noqa: ANN001
+def test_only_orbital_maps_with_a_way_are_admitted(monkeypatch, tmp_path: Path  # noqa: ANN001
+                                                    ) -> None:
     """The rule reads each map's yardstick plan and nothing else; the known world takes the
     seeds as they come; too few maps with a way is a setting error."""
     import testbed.results.yardstick as ys
+    from testbed.scenario.generate import write_training_maps
 
-    asked = []
+    asked = {}
 
     def every_other(world):  # noqa: ANN001, ANN202 - a plan on the even seeds only
-        asked.append(world.scenario.name)
+        asked[world.scenario.name] = world
         return (object(), 1.0) if int(world.scenario.name.split("-")[1]) % 2 == 0 else (None,
                                                                                          None)
 
     monkeypatch.setattr(ys, "yardstick", every_other)
     world = {"rock_abundance": 0.05, "sensing_range_m": 8.0}
     assert admitted_seeds(100, 3, 30.0, None) == (100, 101, 102)
+    assert not asked  # the known world asks nothing
     assert admitted_seeds(100, 3, 30.0, world) == (100, 102, 104)
-    assert asked == ["gen-100", "gen-101", "gen-102", "gen-103", "gen-104"]
+    assert list(asked) == ["gen-100", "gen-101", "gen-102", "gen-103", "gen-104"]
+    # the rule reads the very map the run then trains on: its truth, prior and sensing
+    path, = write_training_maps([103], tmp_path, 30.0, (0.05, 8.0))
+    trained = build_world(load_scenario(path))
+    judged = asked["gen-103"]
+    assert judged.sensing_range_m == trained.sensing_range_m == 8.0
+    np.testing.assert_array_equal(judged.ground.elevation, trained.ground.elevation)
+    np.testing.assert_array_equal(judged.prior_ground.elevation, trained.prior_ground.elevation)
+    asked.clear()
     with pytest.raises(SettingError, match="only 1 of 3 orbital maps from seed 101"):
         admitted_seeds(101, 3, 30.0, world, tries=1)
+    monkeypatch.setattr(ys, "yardstick", lambda world: (None, None))
+    with pytest.raises(SettingError, match="only 0 of 8 orbital maps from seed 100 .* 0.05"):
+        admitted_seeds(100, 2, 30.0, world)  # four tries a map, by default
+
 
 
 def test_an_orbital_run_re_plans_and_its_file_does_too(tmp_path: Path, capsys) -> None:  # noqa: ANN001

@@ -114,10 +114,8 @@ def parse_replanning(items: tuple[str, ...] | list[str], orbital: bool) -> Repla
     if not items and not orbital:
         return None
     valid = [f.name for f in fields(Replanning) if f.name != "link"]
-    try:
-        return replanning_of({**ORBITAL_REPLANNING, **name_values("replanning", items, valid)})
-    except ValueError as exc:
-        raise SettingError(f"--replanning: {exc}") from None
+    # name_values refuses what replanning_of would (each a finite number >= 0)
+    return replanning_of({**ORBITAL_REPLANNING, **name_values("replanning", items, valid)})
 
 
 def replanning_record(replanning: Replanning | None) -> dict[str, Any] | None:
