@@ -105,15 +105,9 @@ def test_a_local_plan_goes_round_a_new_rock_and_is_spliced_in() -> None:
 
 
 @pytest.fixture
-def hidden_rock(write_scenario, flat_doc):
-    """The flat 30 m map with a mesa on the team's straight way that its prior lacks."""
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "disc", "center": [15.0, 15.5], "radius": 0.6, "height_m": 0.6}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    return build_world(load_scenario(write_scenario(flat_doc)))
+def hidden_rock(hidden_rock_file):
+    """The world of `hidden_rock_file` (conftest): a mesa on the way that the prior lacks."""
+    return build_world(load_scenario(hidden_rock_file))
 
 
 def _guided(replanning: Replanning | None):

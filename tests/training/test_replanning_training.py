@@ -23,18 +23,6 @@ from testbed.training.worlds import admitted_seeds
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def hidden_rock_file(write_scenario, flat_doc) -> Path:  # noqa: ANN001
-    """The flat 30 m map with a mesa on the team's straight way that its prior lacks."""
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "disc", "center": [15.0, 15.5], "radius": 0.6, "height_m": 0.6}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    return write_scenario(flat_doc)
-
-
 def test_a_re_planning_objective_goes_round_what_the_prior_lacked(hidden_rock_file: Path,
                                                                   tmp_path: Path) -> None:
     """The same genome on the same map: following its prior's plan it stalls at the rock (a
