@@ -22,7 +22,7 @@ from testbed.sim.world import build_world
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.traversability import TraversabilityMap
 
-from _support import REPO
+from _support import REPO, flat
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
@@ -207,9 +207,9 @@ def test_with_hazards_a_sensed_bump_is_kept_clear_of_as_an_obstacle() -> None:
         assert k.shared_ground().elevation[30, 30] == 0.1 and k.bumps.size == 1
 
 
-def test_a_teams_episode_does_not_depend_on_its_batch(hidden_rock, write_scenario,
-                                                       flat_doc) -> None:
+def test_a_teams_episode_does_not_depend_on_its_batch(hidden_rock, write_scenario) -> None:
     """Alone, or beside another team that re-plans at other times, the same episode."""
+    flat_doc = flat()  # a fresh copy: hidden_rock's edits are not this map's
     flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
                         "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
     flat_doc["prior"] = dict(flat_doc["terrain"])
