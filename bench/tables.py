@@ -28,6 +28,14 @@ HEADER = ("| controller | success [95% CI] | reached | collision | timeout | til
           "internal force p95 [N] |")
 
 
+def _header(base: str, doc: dict) -> str:
+    """A table's header, its energy columns named as the run measured them: "energy" where
+    it integrated the work every physics step, "energy, sampled" for a run from before."""
+    from testbed.results.benchmark_tables import energy_label
+
+    return base.replace("| energy ", f"| {energy_label(doc)} ")
+
+
 def _num(v: float | None, fmt: str) -> str:
     """A number, or "-" for none (JSON's null, NaN)."""
     return "-" if v is None or v != v else format(v, fmt)
@@ -53,8 +61,8 @@ def _ended(s: dict, *kinds: str) -> int:
 def orbital_table(doc: dict) -> str:
     """The Markdown table of one orbital-world benchmark.json: success over all maps and over
     those with a plan on the truth, halts on those without, and the medians over successes."""
-    lines = [ORBITAL_HEADER, "| " + " | ".join("---" for _ in ORBITAL_HEADER.split("|")[1:-1])
-             + " |"]
+    rule = "| " + " | ".join("---" for _ in ORBITAL_HEADER.split("|")[1:-1]) + " |"
+    lines = [_header(ORBITAL_HEADER, doc), rule]
     for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]
@@ -117,7 +125,8 @@ def table(doc: dict) -> str:
     if doc.get("world", {}).get("kind") == "orbital" and "planned" in next(
             iter(doc["controllers"].values()), {}):
         return orbital_table(doc)
-    lines = [HEADER, "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1]) + " |"]
+    lines = [_header(HEADER, doc), "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1])
+             + " |"]
     for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]

@@ -9,6 +9,15 @@ import sys
 from _support import REPO
 
 
+def tables_module():  # noqa: ANN201 - bench/tables.py, a script, as a module
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tables", REPO / "bench" / "tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    return tables
+
+
 def _doc() -> dict:
     stats = {"n": 10, "successes": 9, "success_ci95": [0.6, 0.98], "reached": 10,
              "collision_rate": 0.1, "timeout_rate": 0.0, "tilt_violation_rate": 0.1,
@@ -22,7 +31,8 @@ def _doc() -> dict:
                                     "ratio_to_planner_median": None,
                                     "internal_force_p95_n_median": float("nan")}},
             "provenance": {"commit": "abcdef0123", "cpu": "AMD EPYC, 2 vCPUs"},
-            "settings": {"controllers": [["gfs-guided", "x.json"], ["apf", "apf"]]}}
+            "settings": {"controllers": [["gfs-guided", "x.json"], ["apf", "apf"]]},
+            "energy_method": "integrated"}
 
 
 def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
@@ -45,6 +55,11 @@ def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
     assert nothing.endswith("| -, 1.030 | - | - | 28 | - |")  # none (JSON null) and NaN
     assert text.index("| gfs-guided") < text.index("| apf")  # the run's order
     assert "10 maps, a plan on 10, common maps 9; 200 s of episodes; commit abcdef0" in text
+    assert text.splitlines()[3] == tables_module().HEADER  # the work integrated: "energy"
+    old = _doc()
+    del old["energy_method"]  # a run from before the field sampled the power
+    header = tables_module().table(old).splitlines()[0]
+    assert "| energy, sampled [kJ] | energy, sampled per m [J/m] |" in header
 
 
 def _orbital(k: float, planned: int, halted: int) -> dict:
@@ -67,11 +82,7 @@ def _orbital(k: float, planned: int, halted: int) -> dict:
 def test_orbital_runs_have_their_own_table_and_an_abundance_table(tmp_path) -> None:
     """An orbital run's table has success on the maps with a plan and halts on the rest;
     several runs in one block make one row each, by abundance."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("tables", REPO / "bench" / "tables.py")
-    tables = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tables)
+    tables = tables_module()
     text = tables.table(_orbital(0.07, 7, 2))
     assert text.splitlines()[0] == tables.ORBITAL_HEADER
     row = next(line for line in text.splitlines() if line.startswith("| gfs-guided"))

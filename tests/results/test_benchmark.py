@@ -324,3 +324,40 @@ def test_a_plan_cache_gives_the_same_results_and_plans_once(
     assert rows[0] == rows[1] and set(rows[0]) == {"g", "planner", "map"}
     assert len(list((tmp_path / "plans").glob("*.npz"))) == 1
     assert len(planned) == 3  # the yardstick (not stored) in each run, the guided plan once
+
+
+def test_the_benchmarks_energy_is_the_work_evaluate_prints(tmp_path: Path) -> None:
+    """In MuJoCo a benchmark row's energy is the actuators' work integrated every physics step:
+    the same number, to the last bit, as evaluate's run of that episode (the power sampled once
+    a control step reads otherwise: 1.0-2.9 times lower, by controller)."""
+    from testbed.control.apf import APFController
+    from testbed.episodes.metrics import episode_metrics
+    from testbed.episodes.runner import run_episodes
+    from testbed.scenario.generate import generate, map_spec
+
+    settings = BenchmarkSettings(maps=1, seed=7, controllers=(("apf", "apf"),),
+                                 physics="mujoco", chunk=1, map_size_m=30.0, headings=16)
+    run_benchmark(settings, tmp_path, SerialExecutor())
+    doc = json.loads((tmp_path / "benchmark.json").read_text())
+    assert doc["energy_method"] == "integrated"
+    row = next(r for r in read_rows(tmp_path) if r["controller"] == "apf")
+    world = generate(7, map_spec(7, 30.0)).world
+    energy = {exact: episode_metrics(run_episodes([world], APFController(), "mujoco",
+                                                  exact_energy=exact)[0], world).energy_j
+              for exact in (True, False)}
+    assert row["energy_j"] == energy[True]
+    assert energy[False] != pytest.approx(energy[True], rel=1e-3)  # the test can tell them
+
+
+def test_a_run_says_how_its_energy_was_measured() -> None:
+    from testbed.results.benchmark import energy_method
+    from testbed.results.benchmark_tables import energy_label
+
+    new = {"controller": "apf", "energy_method": "integrated"}
+    old = {"controller": "apf"}  # a row from before the field: sampled
+    where = {"controller": "map"}
+    assert energy_method([where, new, new]) == "integrated"
+    assert energy_method([where, old]) == "sampled"
+    assert energy_method([new, old, where]) == "mixed"  # resumed across the change
+    assert energy_label({"energy_method": "integrated"}) == "energy"
+    assert energy_label({}) == "energy, sampled"

@@ -46,6 +46,10 @@ PLANNER = "planner"
 PLANNER_PRIOR = "planner-prior"  # the plan made on the prior map, tracked blind to the rest
 WORLDS = ("known", "orbital")  # the generated maps as they are, or with unmapped rocks
 PLAN_SPEED_MPS = 1.0  # the plan follower's fastest robot [m/s]
+# how a row's energy_j was measured: the actuators' positive work integrated every physics
+# step, the same number evaluate and report print for the episode (rows of earlier runs,
+# which sampled the power once per control step, have no such field)
+ENERGY_METHOD = "integrated"
 
 
 @dataclass(frozen=True)
@@ -122,7 +126,8 @@ def _row(name: str, world: World, metrics: Any, plan: Plan | None, wall_s: float
             "ratio_to_planner": ratio if metrics.success else math.nan,
             "energy_j": metrics.energy_j, "energy_per_m_j": metrics.energy_per_m_j,
             "internal_force_p95_n": metrics.internal_force_p95_n, "time_s": metrics.time_s,
-            "wall_s": wall_s, "replans": (metrics.link or {}).get("replans")}
+            "wall_s": wall_s, "replans": (metrics.link or {}).get("replans"),
+            "energy_method": ENERGY_METHOD}
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,7 @@ class ChunkTask:
                                 source.startswith(GUIDED)))
                  for name, source in self.settings.controllers]
         run = {"physics": self.settings.physics, "fault_seed": self.settings.seed,
+               "exact_energy": True,  # the work of every physics step, as evaluate's
                "fault": None if self.settings.fault is None else Fault.parse(self.settings.fault)}
         for batch in _compatible(worlds):
             for name, ctrl in named:  # a guided GFS plans each map itself, with its margin
@@ -348,6 +354,15 @@ def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
     return task()
 
 
+def energy_method(rows: list[dict[str, Any]]) -> str:
+    """How the episodes' energies were measured: "integrated" (every physics step),
+    "sampled" (the power once per control step, as runs before the field were: it reads 1.0
+    to 2.9 times below the integrated work, by controller) or "mixed" (a run resumed across
+    the change)."""
+    methods = {r.get("energy_method", "sampled") for r in rows if r["controller"] != "map"}
+    return methods.pop() if len(methods) == 1 else "mixed" if methods else ENERGY_METHOD
+
+
 def item_label(item: tuple[str, Any]) -> str:
     """A map's label in the rows: ``seed:5000`` or ``file:/abs/path.toml``."""
     return f"{item[0]}:{item[1]}"
@@ -365,6 +380,7 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
            "common": common_ratios(rows, names),
            "fault": settings.fault, "world": world_record(settings.to_dict()), "maps": len(maps),
            "plans_found": sum(bool(m["plan_found"]) for m in maps),
+           "energy_method": energy_method(rows),
            "settings": settings.to_dict(), "provenance": began or provenance(settings),
            "map_rows": maps}
     atomic_write_json(out / "benchmark.json", json_safe(doc))

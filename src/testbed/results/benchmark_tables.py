@@ -109,6 +109,14 @@ def _world_words(world: dict[str, Any] | None) -> str:
             f"{world['detect_m']:g} m unmapped, sensing {world['sensing_range_m']:g} m")
 
 
+def energy_label(doc: dict[str, Any]) -> str:
+    """The energy columns' name: "energy" where the run integrated the actuators' work every
+    physics step, else "energy, sampled" (or ", mixed"): a run from before that, whose power
+    was sampled once per control step (`testbed.results.benchmark.energy_method`)."""
+    method = doc.get("energy_method", "sampled")
+    return "energy" if method == "integrated" else f"energy, {method}"
+
+
 def summary(doc: dict[str, Any]) -> str:
     """summary.md: the title line, a table row per controller, and what the columns mean."""
     fault = (f", fault {doc['fault']}" if doc.get("fault") else "") + (
@@ -119,8 +127,8 @@ def summary(doc: dict[str, Any]) -> str:
              "| controller | success [95% CI] | on maps with a plan [95% CI] | halted, maps "
              "without | reached | collision | timeout | "
              "tilt over limit | path / planner's (median, p90) | path / planner's, common maps "
-             "(median) | energy [kJ] (median) | energy per m [J/m] (median) | internal force "
-             "p95 [N] (median) | ends |",
+             f"(median) | {energy_label(doc)} [kJ] (median) | {energy_label(doc)} per m [J/m] "
+             "(median) | internal force p95 [N] (median) | ends |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | "
              "--- |"]
     common = doc["common"]
