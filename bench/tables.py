@@ -30,10 +30,11 @@ HEADER = ("| controller | success [95% CI] | reached | collision | timeout | til
 
 def _header(base: str, doc: dict) -> str:
     """A table's header, its energy columns named as the run measured them: "energy" where
-    it integrated the work every physics step, "energy, sampled" for a run from before."""
-    from testbed.results.benchmark_tables import energy_label
-
-    return base.replace("| energy ", f"| {energy_label(doc)} ")
+    it integrated the work every physics step, "energy, sampled" for a run from before (as
+    `testbed.results.benchmark_tables.energy_label` names them; this script needs only the
+    standard library)."""
+    method = doc.get("energy_method", "sampled")
+    return base if method == "integrated" else base.replace("| energy ", f"| energy, {method} ")
 
 
 def _num(v: float | None, fmt: str) -> str:
