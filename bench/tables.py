@@ -28,13 +28,14 @@ HEADER = ("| controller | success [95% CI] | reached | collision | timeout | til
           "internal force p95 [N] |")
 
 
-def _header(base: str, doc: dict) -> str:
-    """A table's header, its energy columns named as the run measured them: "energy" where
-    it integrated the work every physics step, "energy, sampled" for a run from before (as
-    `testbed.results.benchmark_tables.energy_label` names them; this script needs only the
-    standard library)."""
+def _head(base: str, doc: dict) -> list[str]:
+    """A table's header and rule lines, its energy columns named as the run measured them:
+    "energy" where it integrated the work every physics step, "energy, sampled" for a run
+    from before (as `testbed.results.benchmark_tables.energy_label` names them; this script
+    needs only the standard library)."""
     method = doc.get("energy_method", "sampled")
-    return base if method == "integrated" else base.replace("| energy ", f"| energy, {method} ")
+    header = base if method == "integrated" else base.replace("| energy ", f"| energy, {method} ")
+    return [header, "| " + " | ".join("---" for _ in base.split("|")[1:-1]) + " |"]
 
 
 def _num(v: float | None, fmt: str) -> str:
@@ -62,8 +63,7 @@ def _ended(s: dict, *kinds: str) -> int:
 def orbital_table(doc: dict) -> str:
     """The Markdown table of one orbital-world benchmark.json: success over all maps and over
     those with a plan on the truth, halts on those without, and the medians over successes."""
-    rule = "| " + " | ".join("---" for _ in ORBITAL_HEADER.split("|")[1:-1]) + " |"
-    lines = [_header(ORBITAL_HEADER, doc), rule]
+    lines = _head(ORBITAL_HEADER, doc)
     for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]
@@ -126,8 +126,7 @@ def table(doc: dict) -> str:
     if doc.get("world", {}).get("kind") == "orbital" and "planned" in next(
             iter(doc["controllers"].values()), {}):
         return orbital_table(doc)
-    lines = [_header(HEADER, doc), "| " + " | ".join("---" for _ in HEADER.split("|")[1:-1])
-             + " |"]
+    lines = _head(HEADER, doc)
     for name in _order(doc):
         s = doc["controllers"][name]
         low, high = s["success_ci95"]

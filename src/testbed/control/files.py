@@ -16,7 +16,7 @@ from testbed.control.genome import N_GENES, Universes, fis_pair
 from testbed.control.gfs import GFSController
 from testbed.control.guided import GuidedController
 from testbed.control.plugins import BUILTIN, from_factory, is_factory
-from testbed.control.replanning import replanning_of
+from testbed.control.replanning import Replanning, replanning_of, replanning_record
 from testbed.errors import ControllerFileError, finite_number, read_text_file
 from testbed.planning.guide import Guidance
 
@@ -150,9 +150,10 @@ def with_baseline(controller: Controller) -> list[tuple[str, Controller]]:
 
 
 def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, Any],
-                    guidance: Guidance | None = None) -> dict[str, Any]:
+                    guidance: Guidance | None = None,
+                    replanning: Replanning | None = None) -> dict[str, Any]:
     """A controller file's JSON document for one genome (with the decoded FISs); with
-    ``guidance``, a planner-guided GFS."""
+    ``guidance``, a planner-guided GFS, and with ``replanning`` too one that re-plans."""
     from testbed.control.fis.dicts import fis_to_dict
 
     f1, f2 = fis_pair(genome, universes)
@@ -162,6 +163,7 @@ def controller_dict(genome: np.ndarray, universes: Universes, extra: dict[str, A
         "genome": [float(v) for v in np.asarray(genome, dtype=float)],
         "universes": {k: float(v) for k, v in universes.__dict__.items()},
         **({} if guidance is None else {"guidance": guidance.to_dict()}),
+        **({} if replanning is None else {"replanning": replanning_record(replanning)}),
         "fis": {"target": fis_to_dict(f1), "obstacle": fis_to_dict(f2)},
         **extra,
     }

@@ -356,6 +356,16 @@ class ReplanningGFS:
         return True
 
 
+def replanning_record(replanning: Replanning | None) -> dict | None:
+    """A `Replanning` as a controller file's (and a training's run.json's) ``replanning``
+    object, which `replanning_of` reads back: its numbers; the link is left out, so the
+    reader gives it the default one."""
+    if replanning is None:
+        return None
+    return {name: getattr(replanning, name) for name in Replanning.__dataclass_fields__
+            if name != "link"}
+
+
 def replanning_of(data: object) -> Replanning:
     """A `Replanning` from a controller file's ``replanning`` object (its ``link`` too).
 

@@ -47,8 +47,8 @@ import numpy as np
 from testbed._io import atomic_write_bytes
 from testbed.control.genome import Universes
 from testbed.control.gfs import GFSController
-from testbed.control.guided import SPACING_M, RobotPaths, heeding, steer
-from testbed.control.replanning import Replanning, ReplanningGFS
+from testbed.control.guided import SPACING_M, GuidedController, RobotPaths, heeding, steer
+from testbed.control.replanning import Replanning
 from testbed.episodes.metrics import path_lengths
 from testbed.episodes.result import EpisodeResult, StallRule
 from testbed.episodes.runner import run_episodes
@@ -299,10 +299,10 @@ class TrainingObjective:
         for group in _batch_groups(worlds):
             batch = [worlds[j] for _ in range(n_g) for j in group]
             ctrl = GFSController(np.repeat(g, len(group), axis=0), self.universes)
-            if self.replanning is not None:
-                ctrl = ReplanningGFS(ctrl, self.guidance, batch, self.replanning)
-            elif self.guidance is not None:
-                gd = self.guidance
+            gd = self.guidance
+            if gd is not None and self.replanning is not None:  # each team plans on its prior
+                ctrl = GuidedController(ctrl, gd, replanning=self.replanning).bind(batch)
+            elif gd is not None:
                 paths = self._paths() if gd.heed_below_plan_m is None else \
                     _heeding(self.guides, self.scenarios, worlds)  # type: ignore[arg-type]
                 ctrl = steer(ctrl, [paths[j] for _ in range(n_g) for j in group], gd, batch)

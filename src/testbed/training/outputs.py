@@ -16,14 +16,6 @@ if TYPE_CHECKING:
     from testbed.training.run import _Run
 
 
-def _replans(run: _Run) -> dict[str, Any]:
-    """A controller file's ``replanning`` object where the run's episodes re-planned (the file
-    then re-plans as they did), else nothing."""
-    from testbed.training.steering import replanning_record
-
-    return {} if run.replanning is None else {"replanning": replanning_record(run.replanning)}
-
-
 def stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, where: Path
                   ) -> None:
     """A curriculum stage's best controller and curve, in its own directory."""
@@ -33,9 +25,8 @@ def stage_outputs(run: _Run, result: GAResult, objective: TrainingObjective, whe
     atomic_write_json(where / "controller.json", controller_dict(
         result.best_genome, objective.universes, {"fitness": result.best_evaluation.fitness,
                                                   "fitness_terms": dict(
-                                                      result.best_evaluation.terms),
-                                                  **_replans(run)},
-        run.steers()))
+                                                      result.best_evaluation.terms)},
+        run.steers(), run.replanning))
     training_curve(result, where / "training_curve.png")
 
 
@@ -68,11 +59,10 @@ def write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, run
         "fitness": result.best_evaluation.fitness,
         "fitness_terms": dict(result.best_evaluation.terms),
         "versions": _repo.package_versions(),
-        **_replans(run),
     }
     out = run_dir / "controller.json"
     atomic_write_json(out, controller_dict(result.best_genome, objective.universes, extra,
-                                           run.steers()))
+                                           run.steers(), run.replanning))
     for fis, name in zip(fis_pair(result.best_genome, objective.universes),
                          ("fis1_target", "fis2_obstacle"), strict=True):
         atomic_write_text(run_dir / f"{name}.fis", to_matlab_fis(fis, name))

@@ -20,7 +20,7 @@ from typing import Any
 
 from testbed import _repo
 from testbed._io import atomic_write_json, prepare_out_dir, run_lock
-from testbed.control.replanning import Replanning, replanning_of
+from testbed.control.replanning import Replanning, replanning_of, replanning_record
 from testbed.errors import RunError, SettingError
 from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario
@@ -37,12 +37,7 @@ from testbed.training.fitness import (
 from testbed.training.ga.config import GAConfig
 from testbed.training.ga.loop import PHYSICS_SEEN, run_ga
 from testbed.training.outputs import stage_outputs, write_outputs
-from testbed.training.steering import (
-    parse_guidance,
-    parse_replanning,
-    replanning_record,
-    run_guidance,
-)
+from testbed.training.steering import parse_guidance, parse_replanning, run_guidance
 from testbed.training.worlds import admitted_seeds, orbital_maps
 
 DEFAULT_OUT = Path("runs/default")

@@ -116,11 +116,3 @@ def parse_replanning(items: tuple[str, ...] | list[str], orbital: bool) -> Repla
     valid = [f.name for f in fields(Replanning) if f.name != "link"]
     # name_values refuses what replanning_of would (each a finite number >= 0)
     return replanning_of({**ORBITAL_REPLANNING, **name_values("replanning", items, valid)})
-
-
-def replanning_record(replanning: Replanning | None) -> dict[str, Any] | None:
-    """A `Replanning` as a controller file's and run.json's ``replanning`` object (its
-    numbers; the link is the default one, which the file's reader gives it again)."""
-    if replanning is None:
-        return None
-    return {f.name: getattr(replanning, f.name) for f in fields(Replanning) if f.name != "link"}
