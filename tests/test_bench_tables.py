@@ -62,6 +62,21 @@ def test_the_named_blocks_are_rewritten_and_the_rest_kept(tmp_path) -> None:
     assert "| energy, sampled [kJ] | energy, sampled per m [J/m] |" in header
 
 
+
+def test_the_energy_columns_are_named_as_the_package_names_them() -> None:
+    """bench/tables.py names the energy columns with the standard library alone; its names
+    are those of `testbed.results.benchmark_tables.energy_label`, for every method."""
+    from testbed.results.benchmark_tables import energy_label
+
+    tables = tables_module()
+    for method in ("integrated", "sampled", "mixed"):
+        doc = {**_doc(), "energy_method": method}
+        header = tables.table(doc).splitlines()[0]
+        label = energy_label(doc)
+        assert f"| {label} [kJ] | {label} per m [J/m] |" in header, method
+        orbital = tables.orbital_table({**_orbital(0.07, 6, 1), "energy_method": method})
+        assert f"| {label} [kJ] |" in orbital.splitlines()[0], method
+
 def _orbital(k: float, planned: int, halted: int) -> dict:
     doc = _doc()
     doc["world"] = {"kind": "orbital", "rock_abundance": k, "detect_m": 1.5,
