@@ -19,6 +19,7 @@ from testbed.planning.local import centre_along, dense_poses, fit_pose, plan_bet
 from testbed.planning.moves import robots
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
+from testbed.terrain.contact import RestSurface, rest_height
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.traversability import TraversabilityMap
 
@@ -238,11 +239,23 @@ def test_the_re_planners_surface_widens_the_sensed_bumps() -> None:
     k = TeamKnowledge(prior, prior, 8.0, Link(), "t", flat, ElevationMap(bumpy, 0.5, 0.5))
     k.step(0, np.array([[15.0, 15.0]]))
     k.step(1, np.array([[15.0, 15.0]]))
-    team = SimpleNamespace(knowledge=k, world=SimpleNamespace(prior_ground=flat))
+    robot = SimpleNamespace(radius_m=0.1)
+    team = SimpleNamespace(knowledge=k, world=SimpleNamespace(
+        prior_ground=flat, scenario=SimpleNamespace(robot=robot)))
     for widen, cells in ((0.5, 5), (0.0, 1)):
-        gfs = SimpleNamespace(rules=Replanning(bump_widen_m=widen))
-        z = ReplanningGFS._surface(gfs, team).elevation
-        assert (z == 0.1).sum() == cells and z[30, 30] == 0.1 and z[31, 31] == 0.0
+        for feet in (False, True):  # on the feet: the same grid, its heights the feet's
+            gfs = SimpleNamespace(rules=Replanning(bump_widen_m=widen),
+                                  guidance=Guidance(tilt_on_feet=feet))
+            surface = ReplanningGFS._surface(gfs, team)
+            z = surface.elevation
+            assert (z == 0.1).sum() == cells and z[30, 30] == 0.1 and z[31, 31] == 0.0
+            assert isinstance(surface, RestSurface) == feet
+            at = np.array([15.25, 15.25])  # half way along a cell's rising diagonal
+            grid = ElevationMap(z, 0.5, 0.5)
+            assert surface.height_at(at) == (rest_height(grid, at, 0.1) if feet
+                                             else grid.height_at(at))
+    bump = ElevationMap(bumpy, 0.5, 0.5)  # the feet see the bump's face: twice as high
+    assert rest_height(bump, at, 0.1) >= 0.05 == pytest.approx(2 * bump.height_at(at))
     assert replanning_of({"clearance_extra_m": 0.2, "bump_widen_m": 0.5}) == Replanning(
         clearance_extra_m=0.2, bump_widen_m=0.5)
 

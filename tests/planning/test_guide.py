@@ -99,3 +99,32 @@ def test_the_guided_plan_records_the_tilt_it_weighed(write_scenario, flat_doc, t
     assert np.isnan(blind.tilt_limit_deg)
     assert aware.max_tilt_deg == blind.max_tilt_deg == 0.0
     np.testing.assert_array_equal(aware.poses, blind.poses)  # flat: the tilt costs nothing
+
+
+def test_tilt_on_feet_is_a_flag_off_by_default_and_reaches_the_planner(
+        write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
+    """With ``tilt_on_feet`` the planner weighs the tilt on the feet's rest heights (of the
+    scenario's robot radius), a stored plan's key differs, and a crop of the surface keeps
+    its kind; a file without the key plans as before."""
+    from testbed.planning.guide import plan_settings, world_planner
+    from testbed.planning.local import crop
+    from testbed.terrain.contact import RestSurface
+
+    assert Guidance.from_dict({}).tilt_on_feet is False
+    with pytest.raises(ValueError, match="tilt_on_feet"):
+        Guidance.from_dict({"tilt_on_feet": 1})
+    on = Guidance.from_dict({"tilt_on_feet": True})
+    assert Guidance.from_dict(on.to_dict()) == on
+    world = _world(write_scenario, flat_doc, tmp_path, 45, "gap")
+    feet = world_planner(world, 1.0, on_feet=True).elevation
+    assert isinstance(feet, RestSurface)
+    assert feet.radius_m == world.scenario.robot.radius_m > 0
+    assert not isinstance(world_planner(world, 1.0).elevation, RestSurface)
+    base = plan_settings(world, 1.0, 1.0, 32, 0.5, 10.0, 0.5, 10.0)
+    assert plan_settings(world, 1.0, 1.0, 32, 0.5, 10.0, 0.5, 10.0, True) == (
+        *base, world.scenario.robot.radius_m)
+    _, surface, _ = crop(world.tmap, feet, np.array([2.0, 2.0]), np.array([9.0, 9.0]))
+    assert isinstance(surface, RestSurface) and surface.radius_m == feet.radius_m
+    np.testing.assert_array_equal(surface.elevation, world.ground.elevation[4:19, 4:19])
+    # flat ground: the feet rest on it, so the plan is the same
+    np.testing.assert_array_equal(guide_plan(world, on).poses, guide_plan(world, Guidance()).poses)

@@ -51,6 +51,7 @@ from testbed.planning.local import (
 )
 from testbed.planning.tilt import max_tilt
 from testbed.terrain.clearance import ClearanceField
+from testbed.terrain.contact import RestSurface
 from testbed.terrain.elevation import ElevationMap
 
 if TYPE_CHECKING:
@@ -275,19 +276,22 @@ class ReplanningGFS:
 
     def _surface(self, team: _Team) -> ElevationMap | None:
         """The surface the team weighs the tilt on: the shared one, with each sensed height
-        above the prior's widened by ``bump_widen_m`` (`Replanning`)."""
+        above the prior's widened by ``bump_widen_m`` (`Replanning`), its heights those the
+        feet rest at where the guidance weighs the tilt on them (``tilt_on_feet``)."""
         ground = team.knowledge.shared_ground()
         w = self.rules.bump_widen_m
-        if ground is None or w <= 0:
-            return ground
-        prior = team.world.prior_ground.elevation
-        bump = np.maximum(ground.elevation - prior, 0.0)
-        r, c = disc_cells(w, ground.dx, ground.dy)
-        foot = np.zeros((2 * r.max() + 1, 2 * c.max() + 1), dtype=bool)
-        foot[r + r.max(), c + c.max()] = True
-        wide = ndimage.maximum_filter(bump, footprint=foot, mode="constant", cval=0.0)
-        return ElevationMap(np.maximum(ground.elevation, prior + wide), ground.dx, ground.dy,
-                            "shared, widened")
+        if ground is not None and w > 0:
+            prior = team.world.prior_ground.elevation
+            bump = np.maximum(ground.elevation - prior, 0.0)
+            r, c = disc_cells(w, ground.dx, ground.dy)
+            foot = np.zeros((2 * r.max() + 1, 2 * c.max() + 1), dtype=bool)
+            foot[r + r.max(), c + c.max()] = True
+            wide = ndimage.maximum_filter(bump, footprint=foot, mode="constant", cval=0.0)
+            ground = ElevationMap(np.maximum(ground.elevation, prior + wide), ground.dx,
+                                  ground.dy, "shared, widened")
+        if ground is not None and self.guidance.tilt_on_feet:
+            ground = RestSurface.of(ground, team.world.scenario.robot.radius_m)
+        return ground
 
     def _replan(self, team: _Team, here: np.ndarray, last: int, clearance: float,
                 why: str) -> bool:

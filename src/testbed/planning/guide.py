@@ -23,6 +23,7 @@ import numpy as np
 from testbed.errors import finite_number
 from testbed.planning import store
 from testbed.planning.lattice import LatticePlanner, Plan
+from testbed.terrain.contact import RestSurface
 
 if TYPE_CHECKING:
     from testbed.sim.world import World
@@ -65,6 +66,10 @@ class Guidance:
             ignores the tilt. A file without the key takes the default.
         tilt_weight: A move at the tilt limit costs 1 + this times its travel (see
             `LatticePlanner`'s ``tilt_weight``).
+        tilt_on_feet: Weigh the tilt on the heights the robots' feet rest at as MuJoCo
+            simulates the map (its heightfield's triangles under each robot's sphere,
+            `testbed.terrain.contact`), which see the tilt a rock beside a robot gives
+            the object; False (the default): on the map's bilinear heights.
     """
 
     margin_m: float = 0.5
@@ -80,9 +85,10 @@ class Guidance:
     headings: int = 32
     tilt_margin_deg: float | None = 0.5
     tilt_weight: float = 10.0
+    tilt_on_feet: bool = False
 
     def __post_init__(self) -> None:
-        flags = ("lookahead_on_plan", "rigid", "share_avoidance")  # yes or no
+        flags = ("lookahead_on_plan", "rigid", "share_avoidance", "tilt_on_feet")  # yes or no
         for flag in flags:
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"guidance {flag!r} must be true or false, got "
@@ -134,16 +140,19 @@ _PLANS: dict[tuple[int, Guidance], tuple[weakref.ref, Plan | None]] = {}
 def world_planner(world: World, clearance_m: float, spacing_m: float = 1.0, headings: int = 32,
                   soft_m: float = 0.0, soft_weight: float = 10.0,
                   tilt_margin_deg: float | None = 0.5, tilt_weight: float = 10.0,
-                  truth: bool = False) -> LatticePlanner:
+                  truth: bool = False, on_feet: bool = False) -> LatticePlanner:
     """A planner for a world's team on the map the team knows, the prior
     (``world.prior_tmap``; the truth itself where a scenario has neither a ``[prior]`` nor
     rocks), or with ``truth`` on the ground truth (an oracle that knows every rock). It records
     the object's static tilt on that map's surface (NoData filled) and, with
     ``tilt_margin_deg`` (None: it ignores the tilt), keeps it below the scenario's
-    ``max_tilt_deg`` less that margin where it can; the other arguments are
+    ``max_tilt_deg`` less that margin where it can, with ``on_feet`` on the heights the
+    robots' feet rest at (`testbed.terrain.contact.RestSurface`); the other arguments are
     `LatticePlanner`'s."""
     limit = None if tilt_margin_deg is None else world.scenario.limits.max_tilt_deg
     tmap, ground = _known(world, truth)
+    if on_feet:
+        ground = RestSurface.of(ground, world.scenario.robot.radius_m)
     return LatticePlanner(tmap, world.layout.offsets, clearance_m, spacing_m, headings,
                           soft_m=soft_m, soft_weight=soft_weight, elevation=ground,
                           tilt_limit_deg=limit,
@@ -160,11 +169,13 @@ def _known(world: World, truth: bool = False) -> tuple[TraversabilityMap, Elevat
 
 def plan_settings(world: World, clearance_m: float, spacing_m: float, headings: int,
                   soft_m: float, soft_weight: float, tilt_margin_deg: float | None,
-                  tilt_weight: float) -> tuple[float, ...]:
-    """`world_planner`'s settings as `store.plan_key` takes them (NaN: the tilt ignored)."""
+                  tilt_weight: float, on_feet: bool = False) -> tuple[float, ...]:
+    """`world_planner`'s settings as `store.plan_key` takes them (NaN: the tilt ignored;
+    with ``on_feet``, the feet's radius last, so that the other plans keep their keys)."""
     tilt = (math.nan, math.nan) if tilt_margin_deg is None else (
         world.scenario.limits.max_tilt_deg, tilt_margin_deg)
-    return (clearance_m, spacing_m, headings, soft_m, soft_weight, *tilt, tilt_weight)
+    feet = (world.scenario.robot.radius_m,) if on_feet else ()
+    return (clearance_m, spacing_m, headings, soft_m, soft_weight, *tilt, tilt_weight, *feet)
 
 
 def guide_plan(world: World, guidance: Guidance) -> Plan | None:
@@ -188,11 +199,12 @@ def guide_plan(world: World, guidance: Guidance) -> Plan | None:
         stored = store.plan_key(tmap.traversable, (tmap.dx, tmap.dy), world.layout.offsets,
                                 np.array([[start.x, start.y, start.yaw],
                                           [goal.x, goal.y, goal.yaw]]),
-                                plan_settings(world, clearance, *settings),
+                                plan_settings(world, clearance, *settings,
+                                              guidance.tilt_on_feet),
                                 elevation=ground.elevation)
         found, plan = store.load(where, stored)
     if not found:
-        planner = world_planner(world, clearance, *settings)
+        planner = world_planner(world, clearance, *settings, on_feet=guidance.tilt_on_feet)
         plan = planner.plan(world.layout.start, world.layout.goal)
         if where is not None:
             store.save(where, stored, plan)

@@ -4,6 +4,7 @@ pose further along its old plan, spliced into what is left of it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -56,7 +57,7 @@ def crop(tmap: TraversabilityMap, ground: ElevationMap, lo: np.ndarray, hi: np.n
     r1 = int(np.clip(math.ceil(hi[1] / tmap.dy), r0, ny - 1)) + 1
     sub = TraversabilityMap(tmap.slope_deg[r0:r1, c0:c1], tmap.traversable[r0:r1, c0:c1],
                             tmap.dx, tmap.dy, tmap.max_slope_deg, tmap.patch_half_width)
-    surface = ElevationMap(ground.elevation[r0:r1, c0:c1], ground.dx, ground.dy, ground.source)
+    surface = replace(ground, elevation=ground.elevation[r0:r1, c0:c1], georef=None)  # its kind
     return sub, surface, np.array([c0 * tmap.dx, r0 * tmap.dy])
 
 
