@@ -1,10 +1,11 @@
 """Benchmark: the oracle's plan weighing the tilt on bilinear heights against the feet's.
 
-Run: ``python bench/bench_feet_tilt.py --seed 5000 --maps 50 [--abundance 0.07]
-[--workers 2]``.
+Run: ``python bench/bench_feet_tilt.py --seed 5000 --maps 50 [--world known|orbital]
+[--abundance 0.07] [--workers 2]``.
 
 On each generated map of the orbital world (rocks on the truth, as ``benchmark --world
-orbital`` makes it), the yardstick plans on the truth twice: once weighing the object's static
+orbital`` makes it; ``--world known``: the map as it is), the yardstick plans on the truth
+twice: once weighing the object's static
 tilt on the map's bilinear heights (the benchmark's yardstick), once on the heights the robots'
 spheres rest at on MuJoCo's heightfield (``testbed.terrain.contact``, the guidance's
 ``tilt_on_feet``). The plan tracker then drives each plan in MuJoCo. Printed: how each ends,
@@ -28,9 +29,10 @@ from testbed.results.yardstick import YARDSTICK_TILT_MARGIN_DEG
 from testbed.scenario.generate import generate, map_spec, orbital_world
 
 
-def _one(args: tuple[int, float, float]) -> dict:
-    seed, abundance, sensing = args
-    world = orbital_world(generate(seed, map_spec(seed, 100.0)), abundance, sensing)
+def _one(args: tuple[int, float, float, str]) -> dict:
+    seed, abundance, sensing, kind = args
+    made = generate(seed, map_spec(seed, 100.0))
+    world = orbital_world(made, abundance, sensing) if kind == "orbital" else made.world
     row: dict = {"map": world.scenario.name}
     for name, feet in (("bilinear", False), ("feet", True)):
         t0 = time.perf_counter()
@@ -62,18 +64,20 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=5000)
     p.add_argument("--maps", type=int, default=20)
+    p.add_argument("--world", choices=("known", "orbital"), default="orbital")
     p.add_argument("--abundance", type=float, default=0.07)
     p.add_argument("--sensing", type=float, default=10.0)
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args()
-    jobs = [(s, a.abundance, a.sensing) for s in range(a.seed, a.seed + a.maps)]
+    jobs = [(s, a.abundance, a.sensing, a.world) for s in range(a.seed, a.seed + a.maps)]
     with ProcessPoolExecutor(a.workers) as pool:
         rows = list(pool.map(_one, jobs))
     for r in rows:
         print(json.dumps(r))
     planned = [r for r in rows if r["bilinear"] is not None and r["feet"] is not None]
     print(f"\n{len(planned)} of {len(rows)} maps with a plan both ways "
-          f"(seeds {a.seed}-{a.seed + a.maps - 1}, k = {a.abundance:g})\n")
+          f"(seeds {a.seed}-{a.seed + a.maps - 1}, {a.world} world"
+          f"{f', k = {a.abundance:g}' if a.world == 'orbital' else ''})\n")
     print("| tilt weighed on | success | tilt over | collision | plan tilt over limit, of "
           "the tilted | median plan s |")
     print("| --- | --- | --- | --- | --- | --- |")
