@@ -23,9 +23,8 @@ from concurrent.futures import ProcessPoolExecutor
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episode
 from testbed.planning.follow import PlanFollower, TimedPath
-from testbed.planning.guide import world_planner
 from testbed.results.benchmark import PLAN_SPEED_MPS
-from testbed.results.yardstick import YARDSTICK_TILT_MARGIN_DEG
+from testbed.results.yardstick import yardstick
 from testbed.scenario.generate import generate, map_spec, orbital_world
 
 
@@ -36,14 +35,7 @@ def _one(args: tuple[int, float, float, str]) -> dict:
     row: dict = {"map": world.scenario.name}
     for name, feet in (("bilinear", False), ("feet", True)):
         t0 = time.perf_counter()
-        plan = None
-        for spacing, turns in ((1.0, 32), (0.5, 64)):  # the yardstick's fallback
-            plan = world_planner(world, world.scenario.limits.collision_threshold_m, spacing,
-                                 turns, tilt_margin_deg=YARDSTICK_TILT_MARGIN_DEG,
-                                 truth=True, on_feet=feet).plan(world.layout.start,
-                                                                world.layout.goal)
-            if plan is not None:
-                break
+        plan, _ = yardstick(world, on_feet=feet)
         wall = time.perf_counter() - t0
         if plan is None:
             row[name] = None

@@ -23,14 +23,9 @@ def heightfield_height(elevation: ElevationMap, xy: np.ndarray) -> np.ndarray:
     grid: each cell split into two triangles along its diagonal from (c, r) to (c + 1, r + 1)
     (so a lone high cell is a pyramid, which bilinear interpolation rounds off), clamped to
     the map like `ElevationMap.height_at`; NoData reads NaN."""
-    ny, nx = elevation.shape
-    if nx < 2 or ny < 2:  # no cells to split: the bilinear surface is the grid's
+    if min(elevation.shape) < 2:  # no cells to split: the bilinear surface is the grid's
         return ElevationMap.height_at(elevation, xy)
-    fx = np.clip(xy[..., 0] / elevation.dx, 0, nx - 1)
-    fy = np.clip(xy[..., 1] / elevation.dy, 0, ny - 1)
-    c0 = np.minimum(np.floor(fx).astype(int), nx - 2)
-    r0 = np.minimum(np.floor(fy).astype(int), ny - 2)
-    tx, ty = fx - c0, fy - r0
+    r0, c0, ty, tx = elevation.cell_at(xy)
     z = elevation.elevation
     z00, z11 = z[r0, c0], z[r0 + 1, c0 + 1]
     below = z00 + tx * (z[r0, c0 + 1] - z00) + ty * (z11 - z[r0, c0 + 1])  # tx >= ty
@@ -79,13 +74,11 @@ def rest_height(elevation: ElevationMap, xy: np.ndarray, radius_m: float,
     0 radius: the surface itself."""
     xy = np.asarray(xy, dtype=float)
     best = heightfield_height(elevation, xy)
-    ny, nx = elevation.shape
-    if radius_m <= 0 or min(nx, ny) < 2:  # a point foot, or a grid without triangles
+    if radius_m <= 0 or min(elevation.shape) < 2:  # a point foot, or a grid without triangles
         return best
     if steepness is None:
         steepness = cell_steepness(elevation, radius_m)
-    c = np.clip(np.floor(xy[..., 0] / elevation.dx), 0, nx - 2).astype(np.intp)
-    r = np.clip(np.floor(xy[..., 1] / elevation.dy), 0, ny - 2).astype(np.intp)
+    r, c, _, _ = elevation.cell_at(xy)
     lift_bound = radius_m * (np.sqrt(1.0 + steepness[r, c] ** 2) - 1.0)
     need = np.flatnonzero(lift_bound.reshape(-1) > _SKIP_M)
     if not len(need):

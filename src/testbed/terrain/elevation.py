@@ -77,16 +77,22 @@ class ElevationMap:
         x, y = xy[..., 0], xy[..., 1]
         return (x >= 0) & (x <= xmax) & (y >= 0) & (y <= ymax)
 
-    def height_at(self, xy: np.ndarray) -> np.ndarray:
-        """Bilinear elevation at points (..., 2) in [m], clamped to the map; NoData reads NaN."""
+    def cell_at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The grid cell of points (..., 2) in [m], clamped to the map: its lower-left corner's
+        row and column, and the points' fractions (0 to 1) across it along y and x."""
         ny, nx = self.shape
         fx = np.clip(xy[..., 0] / self.dx, 0, nx - 1)
         fy = np.clip(xy[..., 1] / self.dy, 0, ny - 1)
         c0 = np.minimum(np.floor(fx).astype(int), nx - 2 if nx > 1 else 0)
         r0 = np.minimum(np.floor(fy).astype(int), ny - 2 if ny > 1 else 0)
+        return r0, c0, fy - r0, fx - c0
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Bilinear elevation at points (..., 2) in [m], clamped to the map; NoData reads NaN."""
+        ny, nx = self.shape
+        r0, c0, ty, tx = self.cell_at(xy)
         c1 = np.minimum(c0 + 1, nx - 1)
         r1 = np.minimum(r0 + 1, ny - 1)
-        tx, ty = fx - c0, fy - r0
         z = self.elevation
         return ((1 - ty) * ((1 - tx) * z[r0, c0] + tx * z[r0, c1])
                 + ty * ((1 - tx) * z[r1, c0] + tx * z[r1, c1]))
