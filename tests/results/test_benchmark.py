@@ -124,9 +124,9 @@ def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, m
     flat_world = build_world(load_scenario(write_scenario(flat_doc)))
     real, asked = bench.plan_for, []
 
-    def coarse_fails(world, spacing_m=1.0, headings=32, prior=False):  # noqa: ANN001, ANN202
+    def coarse_fails(world, spacing_m=1.0, headings=32, prior=False, on_feet=False):  # noqa: ANN001, ANN202
         asked.append((spacing_m, headings))
-        return None if spacing_m == 1.0 else real(world, spacing_m, headings, prior)
+        return None if spacing_m == 1.0 else real(world, spacing_m, headings, prior, on_feet)
 
     monkeypatch.setattr(bench, "plan_for", coarse_fails)
     plan, spacing = bench.yardstick(flat_world, 1.0, 16)
