@@ -70,6 +70,10 @@ def _parser() -> ArgParser:
     p.add_argument("--init", choices=_INITS, default=None,
                    help="first generation: the expert genome, perturbations of it and random "
                         "genomes (default), or all random")
+    p.add_argument("--init-from", default=None, metavar="CONTROLLER",
+                   help="a warm start: the first generation from this GFS controller file's "
+                        "genome (or a built-in, e.g. gfs-guided), perturbations of it and "
+                        "random genomes, in the expert genome's place")
     p.add_argument("--penalty", action="append", default=[], metavar="NAME=VALUE",
                    help="change a fitness penalty weight (repeatable; e.g. "
                         "clearance_margin_m=0.25; see testbed.training.fitness.Penalties)")
@@ -124,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             physics=args.physics, executor=args.executor, workers=args.workers,
             population=args.population, generations=args.generations, stall=args.stall,
             seed=args.seed, chunk_size=args.chunk_size, init=args.init,
+            init_from=args.init_from,
             penalties=tuple(args.penalty), guidance=tuple(args.guidance),
             run_guidance=tuple(args.run_guidance), world=args.world,
             rock_abundance=args.rock_abundance, sensing_range_m=args.sensing_range,

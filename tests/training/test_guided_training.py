@@ -200,6 +200,21 @@ def test_the_run_guidance_changes_the_file_not_the_training(guided_run: Path,
             want.to_dict()
 
 
+def test_every_yes_or_no_guidance_setting_parses_as_one() -> None:
+    """A flag such as tilt_on_feet takes true or false like the others, never a number."""
+    from dataclasses import fields
+
+    from testbed.training.steering import parse_guidance
+
+    flags = [f.name for f in fields(Guidance) if isinstance(f.default, bool)]
+    assert {"lookahead_on_plan", "rigid", "share_avoidance", "tilt_on_feet"} <= set(flags)
+    assert parse_guidance(["tilt_on_feet=true"]).tilt_on_feet is True
+    assert parse_guidance(["tilt_on_feet=0"]).tilt_on_feet is False
+    for name in flags:
+        with pytest.raises(SettingError, match="must be true or false"):
+            parse_guidance([f"{name}=2"])
+
+
 def test_the_run_time_rules_go_on_only_where_the_training_left_them_off() -> None:
     from testbed.training.steering import RUN_RULES, STEERING, run_guidance
 

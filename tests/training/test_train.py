@@ -21,15 +21,6 @@ from testbed.training.ga.config import GAConfig
 from testbed.training.ga.loop import run_ga
 
 
-@pytest.fixture
-def small(write_scenario, flat_doc):
-    """A quick training scenario: flat 30 m map, one small mesa, 40 s."""
-    flat_doc["terrain"]["features"] = [
-        {"shape": "disc", "center": [13.0, 13.0], "radius": 1.5, "height_m": 1.5}]
-    flat_doc["limits"]["max_time_s"] = 40
-    return write_scenario(flat_doc, "small.toml")
-
-
 def test_terms_add_up_to_fitness(small: Path) -> None:
     obj = TrainingObjective((str(small),), physics="kinematic")
     pop = initial_population(6, seed=2)

@@ -156,17 +156,21 @@ def expert_genome() -> np.ndarray:
 
 
 def initial_population(size: int, seed: int, seeded: bool = True,
-                       perturbed_share: float = 0.25, sigma: float = 0.1) -> np.ndarray:
+                       perturbed_share: float = 0.25, sigma: float = 0.1,
+                       start: np.ndarray | None = None) -> np.ndarray:
     """The GA's first generation.
 
-    With ``seeded``: the expert genome, ``perturbed_share`` of the population as Gaussian
-    perturbations of it (clipped to [0, 1]), and uniform random genomes for the rest.
-    Otherwise all uniform random. Seeded, so the same seed gives the same population.
+    With ``seeded``: the expert genome (or ``start``, a warm start from a trained genome),
+    ``perturbed_share`` of the population as Gaussian perturbations of it (clipped to
+    [0, 1]), and uniform random genomes for the rest. Otherwise all uniform random. Seeded,
+    so the same seed gives the same population.
     """
     rng = np.random.default_rng([seed, 7919])
     pop = rng.random((size, N_GENES))
     if seeded:
-        expert = expert_genome()
+        expert = expert_genome() if start is None else np.asarray(start, dtype=float)
+        if expert.shape != (N_GENES,) or not np.all((expert >= 0.0) & (expert <= 1.0)):
+            raise ValueError(f"a first genome must be {N_GENES} numbers in [0, 1]")
         n_pert = int(round(perturbed_share * size))
         pop[0] = expert
         noise = rng.normal(0.0, sigma, size=(n_pert, N_GENES))

@@ -46,7 +46,7 @@ def write_outputs(run: _Run, result: GAResult, objective: TrainingObjective, run
             "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
             "physics": run.physics,
             "seed": run.config.seed,
-            "init": run.init,
+            **run.init_record(),
             **run.record(),
             "ga": run.config.__dict__,
             "penalties": asdict(run.penalties),

@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from testbed import _repo
 from testbed._io import atomic_write_json, prepare_out_dir, run_lock
 from testbed.control.replanning import Replanning, replanning_of, replanning_record
@@ -43,9 +45,11 @@ from testbed.training.worlds import admitted_seeds, orbital_maps
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
 INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
+WARM_START = "file"  # run.json's init of a run seeded with a controller file's genome
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
-_RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "penalties", "out",
+_RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "init_from",
+                 "penalties", "out",
                  "mode", "maps", "guidance", "run_guidance", "world", "replanning",
                  "rock_abundance", "sensing_range_m")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
@@ -78,6 +82,9 @@ class TrainSettings:
         seed: The GA's seed (default 0).
         chunk_size: Most genomes per lockstep batch (results do not depend on it).
         init: "expert" (default: the expert genome and perturbations of it) or "random".
+        init_from: A GFS controller file whose genome seeds the first generation in the
+            expert's place (a warm start: that genome, perturbations of it and random
+            genomes); its universes must be the training's.
         penalties: ``NAME=VALUE`` changes of the fitness's penalty weights.
         guidance: ``NAME=VALUE`` changes of a guided run's `Guidance` (its plans' margin,
             the look-ahead, the lattice).
@@ -113,6 +120,7 @@ class TrainSettings:
     seed: int | None = None
     chunk_size: int | None = None
     init: str | None = None
+    init_from: Path | None = None
     penalties: tuple[str, ...] = ()
     guidance: tuple[str, ...] = ()
     run_guidance: tuple[str, ...] = ()
@@ -147,6 +155,15 @@ class _Run:
     file_guidance: Guidance | None = None  # what its controller file steers with, if not that
     world: dict[str, Any] | None = None  # the orbital world of its maps: k and the range
     replanning: Replanning | None = None  # how its episodes re-plan (None: they do not)
+    start: tuple[float, ...] | None = None  # a warm start's first genome (init "file")
+    start_from: str | None = None  # the controller file it came from, as given
+
+    def init_record(self) -> dict[str, Any]:
+        """How the first generation was made, for run.json and controller.json."""
+        if self.start is None:
+            return {"init": self.init}
+        return {"init": self.init, "init_from": self.start_from,
+                "init_genome": list(self.start)}
 
     def steers(self) -> Guidance | None:
         """The guidance of the run's controller files (None: a reactive GFS)."""
@@ -216,6 +233,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     if not given and not n_maps:
         raise SettingError("nothing to train on: --maps 0 and no --scenario")
     penalties = parse_penalties(settings.penalties)
+    init, start, start_from = _first_genome(settings)
     if penalties.energy_per_kj > 0 and physics == "kinematic":
         raise SettingError("--penalty energy_per_kj needs --physics mujoco (the kinematic "
                            "model has no actuator work)")
@@ -239,7 +257,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
                             ("replanning", settings.replanning)):
             if asked:
                 raise SettingError(f"--{flag} is for a guided run (--mode guided)")
-        return _Run(given, physics, settings.init or "expert", penalties, config)
+        return _Run(given, physics, init, penalties, config, start=start, start_from=start_from)
     steers = run_guidance(guidance, settings.run_guidance)  # refused before any map is made
     from testbed.scenario.generate import TRAINING_SEED, write_training_maps
 
@@ -255,9 +273,37 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     # built once: the training's objective finds these worlds in its per-process cache
     worlds = TrainingObjective(scenario_paths(scenarios), physics=physics).worlds()
     share = [float(w.tmap.obstacles.mean()) for w in worlds]
-    return _Run(scenarios, physics, settings.init or "expert", penalties, config, mode,
+    return _Run(scenarios, physics, init, penalties, config, mode,
                 seeds, guidance, MAP_CAP, curriculum(share, config.generations), steers, world,
-                replanning)
+                replanning, start, start_from)
+
+
+def _first_genome(settings: TrainSettings) -> tuple[str, tuple[float, ...] | None, str | None]:
+    """The run's init, and a warm start's genome and file (None, None without one).
+
+    Raises:
+        SettingError: For both ``--init`` and ``--init-from``, or a file that is not a GFS
+            on the training's universes.
+        ControllerFileError: For a missing or invalid controller file.
+    """
+    if settings.init_from is None:
+        return settings.init or "expert", None, None
+    if settings.init is not None:
+        raise SettingError("--init and --init-from both choose the first generation: give one")
+    from testbed.control.files import load_controller
+    from testbed.control.genome import Universes
+    from testbed.control.gfs import GFSController
+    from testbed.control.guided import GuidedController
+
+    where = f"--init-from {settings.init_from}"
+    controller, _ = load_controller(settings.init_from)
+    gfs = controller.gfs if isinstance(controller, GuidedController) else controller
+    if not isinstance(gfs, GFSController) or gfs.genomes.shape[0] != 1:
+        raise SettingError(f"{where}: not a fuzzy controller with one genome (a GFS file)")
+    if gfs.universes != Universes():
+        raise SettingError(f"{where}: its universes ({gfs.universes}) are not the training's "
+                           f"({Universes()}), so its genome would mean another controller")
+    return WARM_START, tuple(float(v) for v in gfs.genomes[0]), str(settings.init_from)
 
 
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
@@ -273,6 +319,12 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stored = saved["settings"]
         scenarios = [Path(p) for p in stored["scenarios"]]
         physics, init = stored["physics"], stored.get("init", "expert")
+        start = None if init != WARM_START else tuple(
+            float(v) for v in stored["init_genome"])
+        if start is not None:
+            from testbed.control.genome import N_GENES
+            if len(start) != N_GENES or not all(0.0 <= v <= 1.0 for v in start):
+                raise ValueError(f"init_genome must be {N_GENES} numbers in [0, 1]")
         penalties = Penalties.recorded(stored.get("penalties", {}))
         mode = stored.get("mode", "reactive")
         if mode not in MODES:
@@ -298,7 +350,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
             ("chunk_size", settings.chunk_size)) if v is not None}})
         if not scenarios:
             raise ValueError("no scenarios")
-        if physics not in BACKENDS or init not in INITS:
+        if physics not in BACKENDS or init not in (*INITS, WARM_START):
             raise ValueError(f"physics {physics!r} or init {init!r} is not known")
         if hashes is not None and (not isinstance(hashes, list) or len(hashes) != len(scenarios)
                                    or not all(isinstance(h, str) for h in hashes)):
@@ -320,7 +372,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stages = (*stages[:-1], (stages[-1][0], max(0, config.generations - done)))
     return _Run(scenarios, physics, init, penalties, config, mode,
                 tuple(int(v) for v in stored.get("maps", [])), guidance, map_cap, stages,
-                steers, world, replanning)
+                steers, world, replanning, start, stored.get("init_from"))
 
 
 def _objective(run: _Run, run_dir: Path, indices: tuple[int, ...]) -> TrainingObjective:
@@ -345,14 +397,15 @@ def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: boo
     if not resume:
         atomic_write_json(run_dir / RUN_FILE, {"settings": {
             "scenarios": [str(p.resolve()) for p in run.scenarios], "physics": run.physics,
-            "init": run.init, "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
+            **run.init_record(), "scenario_sha256": [_repo.file_sha256(p) for p in run.scenarios],
             "penalties": asdict(run.penalties), **run.record()}, "ga": run.config.__dict__})
     t0 = time.perf_counter()
     step_s0 = PHYSICS_SEEN["seconds"]
     # on resume the checkpoint's population wins; without a checkpoint yet, the run
     # starts again from the first generation it was set up with
     init = initial_population(run.config.population, run.config.seed,
-                              seeded=run.init == "expert")
+                              seeded=run.init != "random",
+                              start=None if run.start is None else np.array(run.start))
     with make_executor(settings.executor, settings.workers) as executor:
         workers = executor.n_workers
         for k, (indices, generations) in enumerate(stages):
