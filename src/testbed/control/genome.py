@@ -157,7 +157,7 @@ def expert_genome() -> np.ndarray:
 
 def initial_population(size: int, seed: int, seeded: bool = True,
                        perturbed_share: float = 0.25, sigma: float = 0.1,
-                       start: np.ndarray | None = None) -> np.ndarray:
+                       start: np.ndarray | tuple[float, ...] | None = None) -> np.ndarray:
     """The GA's first generation.
 
     With ``seeded``: the expert genome (or ``start``, a warm start from a trained genome),

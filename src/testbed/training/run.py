@@ -18,8 +18,6 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from testbed import _repo
 from testbed._io import atomic_write_json, prepare_out_dir, run_lock
 from testbed.control.replanning import Replanning, replanning_of, replanning_record
@@ -29,6 +27,7 @@ from testbed.scenario.load import load_scenario
 from testbed.sim.physics import BACKENDS
 from testbed.training.curriculum import curriculum
 from testbed.training.executors import make_executor
+from testbed.training.first_generation import INITS, WARM_START, first_genome, recorded_start
 from testbed.training.fitness import (
     Penalties,
     TrainingObjective,
@@ -44,8 +43,6 @@ from testbed.training.worlds import admitted_seeds, orbital_maps
 
 DEFAULT_OUT = Path("runs/default")
 RUN_FILE = "run.json"
-INITS = ("expert", "random")  # the first generation: seeded with the expert genome, or uniform
-WARM_START = "file"  # run.json's init of a run seeded with a controller file's genome
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "init_from",
@@ -233,7 +230,7 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
     if not given and not n_maps:
         raise SettingError("nothing to train on: --maps 0 and no --scenario")
     penalties = parse_penalties(settings.penalties)
-    init, start, start_from = _first_genome(settings)
+    init, start, start_from = first_genome(settings.init, settings.init_from)
     if penalties.energy_per_kj > 0 and physics == "kinematic":
         raise SettingError("--penalty energy_per_kj needs --physics mujoco (the kinematic "
                            "model has no actuator work)")
@@ -278,34 +275,6 @@ def _new(settings: TrainSettings, run_dir: Path) -> _Run:
                 replanning, start, start_from)
 
 
-def _first_genome(settings: TrainSettings) -> tuple[str, tuple[float, ...] | None, str | None]:
-    """The run's init, and a warm start's genome and file (None, None without one).
-
-    Raises:
-        SettingError: For both ``--init`` and ``--init-from``, or a file that is not a GFS
-            on the training's universes.
-        ControllerFileError: For a missing or invalid controller file.
-    """
-    if settings.init_from is None:
-        return settings.init or "expert", None, None
-    if settings.init is not None:
-        raise SettingError("--init and --init-from both choose the first generation: give one")
-    from testbed.control.files import load_controller
-    from testbed.control.genome import Universes
-    from testbed.control.gfs import GFSController
-    from testbed.control.guided import GuidedController
-
-    where = f"--init-from {settings.init_from}"
-    controller, _ = load_controller(settings.init_from)
-    gfs = controller.gfs if isinstance(controller, GuidedController) else controller
-    if not isinstance(gfs, GFSController) or gfs.genomes.shape[0] != 1:
-        raise SettingError(f"{where}: not a fuzzy controller with one genome (a GFS file)")
-    if gfs.universes != Universes():
-        raise SettingError(f"{where}: its universes ({gfs.universes}) are not the training's "
-                           f"({Universes()}), so its genome would mean another controller")
-    return WARM_START, tuple(float(v) for v in gfs.genomes[0]), str(settings.init_from)
-
-
 def _guidance_of(stored: dict[str, Any], key: str) -> Guidance | None:
     """A guidance that run.json records under ``key``, or None where it has none."""
     return None if stored.get(key) is None else Guidance.from_dict(stored[key])
@@ -319,12 +288,7 @@ def _resumed(settings: TrainSettings, settings_path: Path) -> _Run:
         stored = saved["settings"]
         scenarios = [Path(p) for p in stored["scenarios"]]
         physics, init = stored["physics"], stored.get("init", "expert")
-        start = None if init != WARM_START else tuple(
-            float(v) for v in stored["init_genome"])
-        if start is not None:
-            from testbed.control.genome import N_GENES
-            if len(start) != N_GENES or not all(0.0 <= v <= 1.0 for v in start):
-                raise ValueError(f"init_genome must be {N_GENES} numbers in [0, 1]")
+        start = recorded_start(stored)
         penalties = Penalties.recorded(stored.get("penalties", {}))
         mode = stored.get("mode", "reactive")
         if mode not in MODES:
@@ -405,7 +369,7 @@ def _train_locked(settings: TrainSettings, run: _Run, run_dir: Path, resume: boo
     # starts again from the first generation it was set up with
     init = initial_population(run.config.population, run.config.seed,
                               seeded=run.init != "random",
-                              start=None if run.start is None else np.array(run.start))
+                              start=run.start)
     with make_executor(settings.executor, settings.workers) as executor:
         workers = executor.n_workers
         for k, (indices, generations) in enumerate(stages):
