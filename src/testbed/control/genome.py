@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -155,6 +156,18 @@ def expert_genome() -> np.ndarray:
     return np.array(genes)
 
 
+def checked_genome(values: Any, what: str = "a genome") -> np.ndarray:
+    """``values`` as one genome: N_GENES numbers in [0, 1].
+
+    Raises:
+        ValueError: Naming ``what`` for anything else.
+    """
+    genome = np.asarray(values, dtype=float)
+    if genome.shape != (N_GENES,) or not np.all((genome >= 0.0) & (genome <= 1.0)):
+        raise ValueError(f"{what} must be {N_GENES} numbers in [0, 1]")
+    return genome
+
+
 def initial_population(size: int, seed: int, seeded: bool = True,
                        perturbed_share: float = 0.25, sigma: float = 0.1,
                        start: np.ndarray | tuple[float, ...] | None = None) -> np.ndarray:
@@ -168,11 +181,9 @@ def initial_population(size: int, seed: int, seeded: bool = True,
     rng = np.random.default_rng([seed, 7919])
     pop = rng.random((size, N_GENES))
     if seeded:
-        expert = expert_genome() if start is None else np.asarray(start, dtype=float)
-        if expert.shape != (N_GENES,) or not np.all((expert >= 0.0) & (expert <= 1.0)):
-            raise ValueError(f"a first genome must be {N_GENES} numbers in [0, 1]")
+        first = expert_genome() if start is None else checked_genome(start, "a first genome")
         n_pert = int(round(perturbed_share * size))
-        pop[0] = expert
+        pop[0] = first
         noise = rng.normal(0.0, sigma, size=(n_pert, N_GENES))
-        pop[1:1 + n_pert] = np.clip(expert + noise, 0.0, 1.0)
+        pop[1:1 + n_pert] = np.clip(first + noise, 0.0, 1.0)
     return pop

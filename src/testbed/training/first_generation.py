@@ -53,9 +53,6 @@ def recorded_start(stored: dict[str, Any]) -> tuple[float, ...] | None:
     """
     if stored.get("init", "expert") != WARM_START:
         return None
-    from testbed.control.genome import N_GENES
+    from testbed.control.genome import checked_genome
 
-    start = tuple(float(v) for v in stored["init_genome"])
-    if len(start) != N_GENES or not all(0.0 <= v <= 1.0 for v in start):
-        raise ValueError(f"init_genome must be {N_GENES} numbers in [0, 1]")
-    return start
+    return tuple(float(v) for v in checked_genome(stored["init_genome"], "init_genome"))

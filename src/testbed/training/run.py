@@ -46,9 +46,8 @@ RUN_FILE = "run.json"
 MODES = ("guided", "reactive")
 # settings that define a run: given with a resume they are an error, not silently ignored
 _RUN_DEFINING = ("scenarios", "physics", "population", "seed", "init", "init_from",
-                 "penalties", "out",
-                 "mode", "maps", "guidance", "run_guidance", "world", "replanning",
-                 "rock_abundance", "sensing_range_m")
+                 "penalties", "out", "mode", "maps", "guidance", "run_guidance", "world",
+                 "replanning", "rock_abundance", "sensing_range_m")
 GUIDES_FILE = "guides.npz"  # the plans of a guided or per-map run's scenarios
 MAPS_DIR = "maps"  # a guided run's generated training maps, as scenario files
 # a guided run's defaults (the reactive run keeps the paper's: population 64, 100, 20)
