@@ -14,7 +14,15 @@ from testbed.results.benchmark import (
     read_rows,
     run_benchmark,
 )
-from testbed.results.benchmark_tables import common_ratios, stats, wilson
+from testbed.results.benchmark_tables import (
+    TIGHT_SLACK_M,
+    common_ratios,
+    controller_stats,
+    stats,
+    summary,
+    tight_maps,
+    wilson,
+)
 from testbed.results.yardstick import plan_for
 from testbed.training.executors import SerialExecutor
 
@@ -111,6 +119,47 @@ def test_success_on_maps_with_a_plan_and_halts_on_the_others_are_counted_apart()
     assert s["unplanned"] == {"n": 2, "halted": 1}
     assert s["successes"] == 1 and s["ends"]["halted"] == 1
     assert "planned" not in stats(rows)
+
+
+def _map(name: str, slack: float | None) -> dict:
+    return {"controller": "map", "map": name, "plan_found": slack is not None,
+            "plan_slack_m": slack}
+
+
+def test_tight_maps_are_those_whose_plan_keeps_less_than_the_slack() -> None:
+    """A plan keeping just under TIGHT_SLACK_M over the threshold is tight, one keeping it
+    exactly is not, a map without a plan is neither; a planned map row from before the field
+    makes no split at all."""
+    maps = [_map("m1", 0.001), _map("m2", TIGHT_SLACK_M - 1e-9), _map("m3", TIGHT_SLACK_M),
+            _map("m4", 0.8), _map("m5", None)]
+    assert tight_maps(maps) == {"m1", "m2"}
+    old = {k: v for k, v in _map("m6", 0.01).items() if k != "plan_slack_m"}
+    assert tight_maps([*maps, old]) is None
+    assert tight_maps([_map("m5", None), {**old, "plan_found": False}]) == set()
+
+
+def test_success_on_tight_and_roomy_ways_is_counted_apart() -> None:
+    """Of four maps with a plan two are tight (one success) and two roomy (both succeed); the
+    map without a plan counts in neither; summary.md gives the split, "-" for a run without
+    it."""
+    maps = [_map("m1", 0.01), _map("m2", 0.02), _map("m3", 0.3), _map("m4", 0.9),
+            _map("m5", None)]
+    rows = [_r("a", "m1", True, 1.0, 1.0), _r("a", "m2", False, 0.0, 1.0),
+            _r("a", "m3", True, 1.0, 1.0), _r("a", "m4", True, 1.0, 1.0),
+            {**_r("a", "m5", False, 0.0, 1.0), "reason": "halted"},
+            _r("b", "m1", True, 1.0, 1.0)]
+    s = controller_stats(rows, ["a"], maps)["a"]
+    assert s["tight"] == {"n": 2, "successes": 1} and s["roomy"] == {"n": 2, "successes": 2}
+    assert s["planned"]["successes"] == 3 and s["unplanned"] == {"n": 1, "halted": 1}
+    assert "tight" not in stats(rows[:5], {"m1", "m2", "m3", "m4"})
+    doc = {"maps": 5, "plans_found": 4, "settings": {"physics": "kinematic"},
+           "common": {"maps": 0, "a": float("nan")}, "controllers": {"a": s},
+           "provenance": {"commit": "c", "cpu": "cpu", "versions": {}}}
+    header, _, row = summary(doc).splitlines()[2:5]
+    assert "| halted, maps without | with a plan: tight, roomy |" in header
+    assert "| 3/4 [" in row and "| 1/1 | 1/2, 2/2 |" in row
+    doc["controllers"]["a"] = {k: v for k, v in s.items() if k not in ("tight", "roomy")}
+    assert "| 1/1 | - |" in summary(doc).splitlines()[4]
 
 
 def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, monkeypatch

@@ -79,8 +79,12 @@ def test_orbital_rows_have_the_prior_planner_and_the_oracle(orbital_run: Path) -
     text = (orbital_run / "summary.md").read_text()
     assert "orbital world: rocks k = 0.07, those under 1.5 m unmapped, sensing 10 m" in text
     assert "| planner-prior |" in text and "| planner |" in text
-    assert "on maps with a plan [95% CI] | halted, maps without |" in text
+    assert ("on maps with a plan [95% CI] | halted, maps without | with a plan: tight, roomy |"
+            in text)
     assert doc["controllers"][PLANNER]["planned"]["n"] == 2  # both maps have a plan
+    oracle = doc["controllers"][PLANNER]
+    assert oracle["tight"]["n"] + oracle["roomy"]["n"] == 2
+    assert oracle["tight"]["successes"] + oracle["roomy"]["successes"] == oracle["successes"]
     assert doc["controllers"]["apf"]["unplanned"] == {"n": 0, "halted": 0}
     rows = read_rows(orbital_run)
     maps = {r["map"]: r for r in rows if r["controller"] == "map"}
@@ -92,6 +96,8 @@ def test_orbital_rows_have_the_prior_planner_and_the_oracle(orbital_run: Path) -
         assert m["unmapped_rocks"] == len(world.unmapped_rocks)
         assert m["obstacle_share"] > m["prior_obstacle_share"] > 0  # the rocks' footprints
         assert m["plan_found"] and m["prior_plan_found"] and m["plan_spacing_m"] == 1.0
+        assert m["plan_slack_m"] == pytest.approx(
+            m["plan_min_clearance_m"] - world.scenario.limits.collision_threshold_m)
         assert m["plan_length_m"] == pytest.approx(plan_for(world, headings=16).length_m)
         assert m["prior_plan_length_m"] == pytest.approx(
             plan_for(world, headings=16, prior=True).length_m)

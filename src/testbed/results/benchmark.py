@@ -34,7 +34,13 @@ from testbed.episodes.runner import run_episodes
 from testbed.errors import RunError
 from testbed.planning.follow import PlanFollower, TimedPath
 from testbed.planning.lattice import Plan
-from testbed.results.benchmark_tables import common_ratios, plots, stats, summary, world_record
+from testbed.results.benchmark_tables import (
+    common_ratios,
+    controller_stats,
+    plots,
+    summary,
+    world_record,
+)
 from testbed.results.yardstick import plan_for, yardstick
 from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
 from testbed.sim.world import World
@@ -215,6 +221,8 @@ def _map_row(world: World, plan: Plan | None, plan_s: float) -> dict[str, Any]:
             "plan_found": plan is not None,
             "plan_length_m": None if plan is None else plan.length_m,
             "plan_min_clearance_m": None if plan is None else plan.min_clearance_m,
+            "plan_slack_m": None if plan is None else
+            plan.min_clearance_m - world.scenario.limits.collision_threshold_m,
             "plan_wall_s": plan_s}
 
 
@@ -374,9 +382,7 @@ def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: 
     provenance as the run began; default: as it ends)."""
     maps = [r for r in rows if r["controller"] == "map"]
     names = [name for name, _ in settings.controllers] + settings.planner_rows()
-    planned = {m["map"] for m in maps if m["plan_found"]}
-    doc = {"controllers": {name: stats([r for r in rows if r["controller"] == name], planned)
-                           for name in names},
+    doc = {"controllers": controller_stats(rows, names, maps),
            "common": common_ratios(rows, names),
            "fault": settings.fault, "world": world_record(settings.to_dict()), "maps": len(maps),
            "plans_found": sum(bool(m["plan_found"]) for m in maps),

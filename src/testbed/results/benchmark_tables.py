@@ -26,12 +26,42 @@ def _median(values: list[Any]) -> float:  # noqa: ANN401
     return float(np.median(arr)) if arr.size else math.nan
 
 
-def stats(rows: list[dict[str, Any]], planned: set[str] | None = None) -> dict[str, Any]:
+TIGHT_SLACK_M = 0.05  # a way is tight where its plan keeps less than this over the threshold
+
+
+def tight_maps(maps: list[dict[str, Any]]) -> set[str] | None:
+    """The maps whose yardstick plan keeps less than TIGHT_SLACK_M over the collision threshold
+    at its tightest (its ``plan_slack_m``), or None where a map row with a plan lacks that
+    field (a run from before it)."""
+    planned = [m for m in maps if m["plan_found"]]
+    if any(m.get("plan_slack_m") is None for m in planned):
+        return None
+    return {m["map"] for m in planned if m["plan_slack_m"] < TIGHT_SLACK_M}
+
+
+def controller_stats(rows: list[dict[str, Any]], names: Sequence[str],
+                     maps: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """`stats` of each named controller's rows, split by the map rows ``maps``: the maps with
+    a plan, and of those the tight ones (`tight_maps`)."""
+    planned = {m["map"] for m in maps if m["plan_found"]}
+    tight = tight_maps(maps)
+    return {name: stats([r for r in rows if r["controller"] == name], planned, tight)
+            for name in names}
+
+
+def _won(rows: list[dict[str, Any]]) -> dict[str, int]:
+    return {"n": len(rows), "successes": sum(bool(r["success"]) for r in rows)}
+
+
+def stats(rows: list[dict[str, Any]], planned: set[str] | None = None,
+          tight: set[str] | None = None) -> dict[str, Any]:
     """A controller's figures over its rows. Success is the task done within every limit
     (reached, no collision, tilt below the limit); ratios and energies are over successes.
     With ``planned`` (the maps on which the yardstick planner has a plan), "planned" is the
     success over the rows on those maps, with its interval, and "unplanned" how the rows on
-    the others ended: halted (the team stopped, finding no way) or not."""
+    the others ended: halted (the team stopped, finding no way) or not. With ``tight`` as
+    well (the maps whose plan keeps little over the threshold, `tight_maps`), "tight" and
+    "roomy" count the successes over the rows on the planned maps in it and not in it."""
     n = len(rows)
 
     def rate(key: str) -> float:
@@ -50,6 +80,9 @@ def stats(rows: list[dict[str, Any]], planned: set[str] | None = None) -> dict[s
                              "success_ci95": list(wilson(wins, len(on)))},
                  "unplanned": {"n": len(off),
                                "halted": sum(r["reason"] == "halted" for r in off)}}
+        if tight is not None:
+            split["tight"] = _won([r for r in on if r["map"] in tight])
+            split["roomy"] = _won([r for r in on if r["map"] not in tight])
     return {**split,
         "n": n, "successes": successes, "success_rate": rate("success"),
         "success_ci95": list(wilson(successes, n)),
@@ -125,12 +158,12 @@ def summary(doc: dict[str, Any]) -> str:
     lines = [f"# Benchmark: {doc['maps']} maps ({doc['settings']['physics']}{fault}), planner "
              f"plans found on {doc['plans_found']}", "",
              "| controller | success [95% CI] | on maps with a plan [95% CI] | halted, maps "
-             "without | reached | collision | timeout | "
+             "without | with a plan: tight, roomy | reached | collision | timeout | "
              "tilt over limit | path / planner's (median, p90) | path / planner's, common maps "
              f"(median) | {energy_label(doc)} [kJ] (median) | {energy_label(doc)} per m [J/m] "
              "(median) | internal force p95 [N] (median) | ends |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | "
-             "--- |"]
+             "--- | --- |"]
     common = doc["common"]
     for name, s in doc["controllers"].items():
         low, high = s["success_ci95"]
@@ -142,8 +175,10 @@ def summary(doc: dict[str, Any]) -> str:
         split = "- | -" if on is None or off is None else (
             f"{on['successes']}/{on['n']} [{on['success_ci95'][0]:.2f}, "
             f"{on['success_ci95'][1]:.2f}] | {off['halted']}/{off['n']}")
+        room = "-" if "tight" not in s else ", ".join(
+            f"{s[k]['successes']}/{s[k]['n']}" for k in ("tight", "roomy"))
         lines.append(f"| {name} | {s['successes']}/{s['n']}, {s['success_rate']:.2f} "
-                     f"[{low:.2f}, {high:.2f}] | {split} | {s['reached']} | "
+                     f"[{low:.2f}, {high:.2f}] | {split} | {room} | {s['reached']} | "
                      f"{s['collision_rate']:.2f} | "
                      f"{s['timeout_rate']:.2f} | {s['tilt_violation_rate']:.2f} | "
                      f"{s['ratio_to_planner_median']:.3f}, {s['ratio_to_planner_p90']:.3f} | "
@@ -163,7 +198,9 @@ def summary(doc: dict[str, Any]) -> str:
               "'With a plan': the maps on which that planner has a plan (on the lattice, "
               "or on one of half its spacing and twice its headings); on the others the "
               "planner finds no way, and 'halted' counts the episodes that stopped "
-              "themselves, finding none either. 'Common maps' takes the medians over the "
+              "themselves, finding none either. 'Tight' are the maps with a plan that keeps "
+              f"less than {TIGHT_SLACK_M:g} m over the collision threshold at its tightest, "
+              "'roomy' the other maps with a plan. 'Common maps' takes the medians over the "
               f"{common['maps']} maps where every controller succeeded. The planner row is "
               "the robots tracking their paths of that plan." + _prior_words(doc), "",
               f"Commit {prov['commit']}, {prov['cpu']}, " + ", ".join(
