@@ -20,9 +20,9 @@ from pathlib import Path
 
 BLOCK = re.compile(r"(<!-- table: (?P<name>[\w.-]+) -->\n)(?P<body>.*?)(<!-- /table -->)",
                    re.DOTALL)
-ORBITAL_HEADER = ("| controller | success [95% CI] | with a plan [95% CI] | halted, no plan | "
-                  "collision | timeout | tilt over | path / oracle (median) | energy [kJ] | "
-                  "internal force p95 [N] |")
+ORBITAL_HEADER = ("| controller | success [95% CI] | with a plan [95% CI] | tight, roomy | "
+                  "halted, no plan | collision | timeout | tilt over | path / oracle (median) | "
+                  "energy [kJ] | internal force p95 [N] |")
 HEADER = ("| controller | success [95% CI] | reached | collision | timeout | tilt over | "
           "path / plan (median, p90) | common | energy [kJ] | energy per m [J/m] | "
           "internal force p95 [N] |")
@@ -56,13 +56,22 @@ def _split(s: dict) -> tuple[str, str]:
     return f"{on['successes']}/{on['n']} [{low:.2f}, {high:.2f}]", f"{off['halted']}/{off['n']}"
 
 
+def _room(s: dict) -> str:
+    """The success on the maps with a tight plan and on those with a roomy one ("-" for a run
+    from before the split, `testbed.results.benchmark_tables.tight_maps`)."""
+    if "tight" not in s:
+        return "-"
+    return ", ".join(f"{s[k]['successes']}/{s[k]['n']}" for k in ("tight", "roomy"))
+
+
 def _ended(s: dict, *kinds: str) -> int:
     return sum(v for k, v in s["ends"].items() if k.startswith(kinds))
 
 
 def orbital_table(doc: dict) -> str:
-    """The Markdown table of one orbital-world benchmark.json: success over all maps and over
-    those with a plan on the truth, halts on those without, and the medians over successes."""
+    """The Markdown table of one orbital-world benchmark.json: success over all maps, over
+    those with a plan on the truth and over its tight and roomy ones, halts on those without,
+    and the medians over successes."""
     lines = _head(ORBITAL_HEADER, doc)
     for name in _order(doc):
         s = doc["controllers"][name]
@@ -70,7 +79,8 @@ def orbital_table(doc: dict) -> str:
         planned, halted = _split(s)
         lines.append(
             f"| {name} | {s['successes']}/{s['n']} [{low:.2f}, {high:.2f}] | {planned} | "
-            f"{halted} | {_ended(s, 'collision', 'out_of_map')} | {_ended(s, 'timeout')} | "
+            f"{_room(s)} | {halted} | {_ended(s, 'collision', 'out_of_map')} | "
+            f"{_ended(s, 'timeout')} | "
             f"{round(s['tilt_violation_rate'] * s['n'])} | "
             f"{_num(s['ratio_to_planner_median'], '.3f')} | "
             f"{_num(_kj(s['energy_j_median']), '.2f')} | "

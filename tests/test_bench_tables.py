@@ -101,8 +101,14 @@ def test_orbital_runs_have_their_own_table_and_an_abundance_table(tmp_path) -> N
     text = tables.table(_orbital(0.07, 7, 2))
     assert text.splitlines()[0] == tables.ORBITAL_HEADER
     row = next(line for line in text.splitlines() if line.startswith("| gfs-guided"))
-    assert row == ("| gfs-guided | 9/10 [0.60, 0.98] | 7/8 [0.50, 0.90] | 2/2 | 1 | 1 | 1 | "
+    assert row == ("| gfs-guided | 9/10 [0.60, 0.98] | 7/8 [0.50, 0.90] | - | 2/2 | 1 | 1 | 1 | "
                    "1.004 | 2.30 | 250 |")
+    split = _orbital(0.07, 7, 2)
+    split["controllers"]["gfs-guided"].update(tight={"n": 6, "successes": 5},
+                                             roomy={"n": 2, "successes": 2})
+    row = next(line for line in tables.table(split).splitlines()
+               if line.startswith("| gfs-guided"))
+    assert "| 7/8 [0.50, 0.90] | 5/6, 2/2 | 2/2 |" in row
     dirs = []
     for k, won in ((0.2, 3), (0.05, 8)):
         d = tmp_path / f"k{k}"
