@@ -95,9 +95,19 @@ def git_commit() -> str | None:
     return commit + ("+local changes" if dirty else "")
 
 
+def simd_words() -> str:
+    """"AVX-512" where NumPy runs its AVX-512 kernels in this process, else "no AVX-512".
+    The two give other last bits, which long re-planning episodes amplify into other ends on
+    some maps; NPY_DISABLE_CPU_FEATURES=X86_V4 switches the kernels off, and this follows."""
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    return "AVX-512" if __cpu_features__.get("AVX512_SKX") else "no AVX-512"
+
+
 def cpu_model() -> str:
-    """The CPU's model name and the cores this process sees, e.g. "AMD EPYC 7B13, 2 vCPUs"
-    (from /proc/cpuinfo on Linux, else the platform's processor string)."""
+    """The CPU's model name, the cores this process sees and NumPy's kernels (`simd_words`),
+    e.g. "AMD EPYC 7B13, 2 vCPUs, no AVX-512" (the name from /proc/cpuinfo on Linux, else the
+    platform's processor string)."""
     import os
 
     name = platform.processor() or platform.machine()
@@ -109,4 +119,4 @@ def cpu_model() -> str:
     except OSError:
         pass
     count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return f"{name}, {count} vCPUs"
+    return f"{name}, {count} vCPUs, {simd_words()}"

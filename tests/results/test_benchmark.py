@@ -203,6 +203,7 @@ def test_benchmark_json_traces_its_numbers_back(small_run: Path) -> None:
     prov = json.loads((small_run / "benchmark.json").read_text())["provenance"]
     assert set(prov) == {"controller_sha256", "commit", "versions", "cpu"}
     assert prov["versions"]["mujoco"] and "vCPU" in prov["cpu"]
+    assert prov["cpu"].endswith((", AVX-512", ", no AVX-512"))
     assert prov["controller_sha256"] == {}  # apf has no file
     settings = BenchmarkSettings(**{**SMALL.__dict__, "controllers": (
         ("gfs", str(models_dir() / "controller.json")),)})
@@ -210,6 +211,30 @@ def test_benchmark_json_traces_its_numbers_back(small_run: Path) -> None:
 
     assert provenance(settings)["controller_sha256"] == {
         "gfs": file_sha256(models_dir() / "controller.json")}
+
+
+def test_the_cpu_names_the_numpy_kernels_that_ran() -> None:
+    """The CPU record says whether NumPy ran its AVX-512 kernels: as this process does, and
+    "no AVX-512" where they are switched off (as on a CPU without them), since the two give
+    other last bits and, on some orbital maps, other ends."""
+    import os
+    import subprocess
+    import sys
+
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    from testbed._repo import cpu_model
+
+    has = bool(__cpu_features__.get("AVX512_SKX"))
+    assert cpu_model().endswith(", AVX-512" if has else ", no AVX-512")
+    if not has:  # nothing to switch off
+        return
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": "X86_V4"}
+    off = subprocess.run([sys.executable, "-c", "from testbed._repo import cpu_model; "
+                          "print(cpu_model())"], capture_output=True, text=True, env=env,
+                         check=True).stdout.strip()
+    assert off.endswith(", no AVX-512") and off.removesuffix(", no AVX-512") == (
+        cpu_model().rsplit(", ", 1)[0])
 
 
 def test_a_resume_refuses_a_changed_controller_file(tmp_path: Path) -> None:
