@@ -50,6 +50,7 @@ def controller_stats(rows: list[dict[str, Any]], names: Sequence[str],
 
 
 def _won(rows: list[dict[str, Any]]) -> dict[str, int]:
+    """How many rows, and how many of them succeeded."""
     return {"n": len(rows), "successes": sum(bool(r["success"]) for r in rows)}
 
 
@@ -75,9 +76,9 @@ def stats(rows: list[dict[str, Any]], planned: set[str] | None = None,
     if planned is not None:
         on = [r for r in rows if r["map"] in planned]
         off = [r for r in rows if r["map"] not in planned]
-        wins = sum(bool(r["success"]) for r in on)
-        split = {"planned": {"n": len(on), "successes": wins,
-                             "success_ci95": list(wilson(wins, len(on)))},
+        won_on = _won(on)
+        split = {"planned": {**won_on, "success_ci95": list(wilson(won_on["successes"],
+                                                                   won_on["n"]))},
                  "unplanned": {"n": len(off),
                                "halted": sum(r["reason"] == "halted" for r in off)}}
         if tight is not None:
