@@ -95,13 +95,19 @@ def git_commit() -> str | None:
     return commit + ("+local changes" if dirty else "")
 
 
-def simd_words() -> str:
-    """"AVX-512" where NumPy runs its AVX-512 kernels in this process, else "no AVX-512".
-    The two give other last bits, which long re-planning episodes amplify into other ends on
-    some maps; NPY_DISABLE_CPU_FEATURES=X86_V4 switches the kernels off, and this follows."""
+def numpy_avx512() -> bool:
+    """Whether NumPy runs its AVX-512 kernels in this process (False where the CPU lacks them
+    or NPY_DISABLE_CPU_FEATURES=X86_V4 switches them off)."""
     from numpy._core._multiarray_umath import __cpu_features__
 
-    return "AVX-512" if __cpu_features__.get("AVX512_SKX") else "no AVX-512"
+    return bool(__cpu_features__.get("AVX512_SKX"))
+
+
+def simd_words() -> str:
+    """"AVX-512" where NumPy runs its AVX-512 kernels (`numpy_avx512`), else "no AVX-512".
+    The two give other last bits, which long re-planning episodes amplify into other ends on
+    some maps."""
+    return "AVX-512" if numpy_avx512() else "no AVX-512"
 
 
 def cpu_model() -> str:

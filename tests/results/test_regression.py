@@ -21,7 +21,13 @@ import pytest
 
 import testbed.control.sensing
 import testbed.episodes.metrics
-from testbed._repo import RESULT_PACKAGES, file_sha256, package_versions, version_differences
+from testbed._repo import (
+    RESULT_PACKAGES,
+    file_sha256,
+    numpy_avx512,
+    package_versions,
+    version_differences,
+)
 from testbed.control.files import load_controller, reactive_controller_path
 from testbed.control.gfs import GFSController
 from testbed.episodes.runner import run_episode
@@ -238,14 +244,8 @@ def test_two_runs_on_one_machine_agree_bit_for_bit(shipped) -> None:
     assert out.stdout.strip() == first
 
 
-def _has_avx512() -> bool:
-    from numpy._core._multiarray_umath import __cpu_features__
-
-    return bool(__cpu_features__.get("AVX512_SKX"))
-
-
 @needs_golden_versions
-@pytest.mark.skipif(not _has_avx512(), reason="this CPU has no AVX-512 to switch off")
+@pytest.mark.skipif(not numpy_avx512(), reason="this CPU has no AVX-512 to switch off")
 def test_the_goldens_hold_without_avx512() -> None:
     """NumPy's AVX-512 kernels switched off, as on a machine without them (an AMD EPYC of
     the Zen 2/3 kind): other last bits, other trajectories, the same verdict."""
