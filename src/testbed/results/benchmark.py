@@ -41,7 +41,7 @@ from testbed.results.benchmark_tables import (
     summary,
     world_record,
 )
-from testbed.results.yardstick import plan_for, yardstick
+from testbed.results.yardstick import plan_for, way_slack, yardstick
 from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
 from testbed.sim.world import World
 
@@ -164,7 +164,8 @@ class ChunkTask:
         priors = [plan_for(w, s.spacing_m, s.headings, prior=True) if s.orbital else None
                   for w in worlds]
         rows = [{**_map_row(w, p, plan_s), "plan_spacing_m": spacing,
-                 **(_orbital_row(w, q) if s.orbital else {}), "item": label}
+                 **(_orbital_row(w, q, way_slack(w, spacing, s.spacing_m, s.headings))
+                    if s.orbital else {}), "item": label}
                 for w, (p, spacing), q, label in zip(worlds, made, priors, labels, strict=True)]
         by_map = {w.scenario.name: p for w, p in zip(worlds, plans, strict=True)}
         by_prior = {w.scenario.name: q for w, q in zip(worlds, priors, strict=True)}
@@ -226,10 +227,13 @@ def _map_row(world: World, plan: Plan | None, plan_s: float) -> dict[str, Any]:
             "plan_wall_s": plan_s}
 
 
-def _orbital_row(world: World, prior_plan: Plan | None) -> dict[str, Any]:
+def _orbital_row(world: World, prior_plan: Plan | None, slack: float | None
+                 ) -> dict[str, Any]:
     """What the orbital world adds to a map's row: the prior's obstacles, the rocks (all,
-    and those off the prior) and whether the prior has a plan."""
-    return {"prior_obstacle_share": float(world.prior_tmap.obstacles.mean()),
+    and those off the prior), whether the prior has a plan, and the room the truth's widest
+    way leaves (`testbed.results.yardstick.way_slack`)."""
+    return {"way_slack_m": slack,
+            "prior_obstacle_share": float(world.prior_tmap.obstacles.mean()),
             "rocks": 0 if world.rocks is None else len(world.rocks),
             "unmapped_rocks": 0 if world.unmapped_rocks is None else len(world.unmapped_rocks),
             "prior_plan_found": prior_plan is not None,

@@ -26,17 +26,18 @@ def _median(values: list[Any]) -> float:  # noqa: ANN401
     return float(np.median(arr)) if arr.size else math.nan
 
 
-TIGHT_SLACK_M = 0.05  # a way is tight where its plan keeps less than this over the threshold
+TIGHT_SLACK_M = 0.02  # a map is tight where no way keeps this over the threshold (a rung)
 
 
 def tight_maps(maps: list[dict[str, Any]]) -> set[str] | None:
-    """The maps whose yardstick plan keeps less than TIGHT_SLACK_M over the collision threshold
-    at its tightest (its ``plan_slack_m``), or None where a map row with a plan lacks that
-    field (a run from before it)."""
+    """The maps with a plan whose truth has no way keeping TIGHT_SLACK_M over the collision
+    threshold (their ``way_slack_m``, `testbed.results.yardstick.way_slack`: every way
+    grazes an obstacle), or None where a map row with a plan lacks that field (a run from
+    before it, or on the known world)."""
     planned = [m for m in maps if m["plan_found"]]
-    if any(m.get("plan_slack_m") is None for m in planned):
+    if any(m.get("way_slack_m") is None for m in planned):
         return None
-    return {m["map"] for m in planned if m["plan_slack_m"] < TIGHT_SLACK_M}
+    return {m["map"] for m in planned if m["way_slack_m"] < TIGHT_SLACK_M}
 
 
 def controller_stats(rows: list[dict[str, Any]], names: Sequence[str],
@@ -61,7 +62,7 @@ def stats(rows: list[dict[str, Any]], planned: set[str] | None = None,
     With ``planned`` (the maps on which the yardstick planner has a plan), "planned" is the
     success over the rows on those maps, with its interval, and "unplanned" how the rows on
     the others ended: halted (the team stopped, finding no way) or not. With ``tight`` as
-    well (the maps whose plan keeps little over the threshold, `tight_maps`), "tight" and
+    well (the maps whose every way keeps little over the threshold, `tight_maps`), "tight" and
     "roomy" count the successes over the rows on the planned maps in it and not in it."""
     n = len(rows)
 
@@ -199,9 +200,10 @@ def summary(doc: dict[str, Any]) -> str:
               "'With a plan': the maps on which that planner has a plan (on the lattice, "
               "or on one of half its spacing and twice its headings); on the others the "
               "planner finds no way, and 'halted' counts the episodes that stopped "
-              "themselves, finding none either. 'Tight' are the maps with a plan that keeps "
-              f"less than {TIGHT_SLACK_M:g} m over the collision threshold at its tightest, "
-              "'roomy' the other maps with a plan. 'Common maps' takes the medians over the "
+              "themselves, finding none either. 'Tight' are the maps with a plan on which "
+              f"the planner finds no way keeping {TIGHT_SLACK_M:g} m over the collision "
+              "threshold (every way grazes an obstacle), 'roomy' the other maps with a "
+              "plan. 'Common maps' takes the medians over the "
               f"{common['maps']} maps where every controller succeeded. The planner row is "
               "the robots tracking their paths of that plan." + _prior_words(doc), "",
               f"Commit {prov['commit']}, {prov['cpu']}, " + ", ".join(

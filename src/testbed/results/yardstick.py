@@ -14,7 +14,7 @@ YARDSTICK_TILT_MARGIN_DEG = 0.5  # the yardstick keeps the static tilt this far 
 
 
 def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bool = False,
-             on_feet: bool = False) -> Plan | None:
+             on_feet: bool = False, clearance_m: float | None = None) -> Plan | None:
     """The yardstick plan of a world's scenario, or None where there is none: made on the
     ground truth (where the team plans on a prior map, an oracle that knows every rock), every
     robot more than the collision threshold from obstacles and the map's edge, and the object's
@@ -23,8 +23,10 @@ def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bo
     limit is what a path is measured against. With ``prior``, the same plan made on the map
     the team knows instead (blind to the unmapped rocks: the planner-prior row's); with
     ``on_feet``, the tilt weighed on the heights the robots' feet rest at (`world_planner`;
-    the benchmark's yardstick weighs it on the bilinear ones)."""
-    planner = world_planner(world, world.scenario.limits.collision_threshold_m, spacing_m,
+    the benchmark's yardstick weighs it on the bilinear ones); with ``clearance_m``, every
+    robot more than that from obstacles instead of the threshold (`way_slack`)."""
+    thr = world.scenario.limits.collision_threshold_m
+    planner = world_planner(world, thr if clearance_m is None else clearance_m, spacing_m,
                             headings, tilt_margin_deg=YARDSTICK_TILT_MARGIN_DEG,
                             truth=not prior, on_feet=on_feet)
     return planner.plan(world.layout.start, world.layout.goal)
@@ -41,6 +43,33 @@ def yardstick(world: World, spacing_m: float = 1.0, headings: int = 32, on_feet:
         if plan is not None:
             return plan, spacing
     return None, None
+
+
+WAY_RUNGS_M = (0.02, 0.05, 0.1, 0.2)  # the slacks over the threshold `way_slack` tries [m]
+
+
+def way_slack(world: World, plan_spacing_m: float | None, spacing_m: float = 1.0,
+              headings: int = 32) -> float | None:
+    """How much room the widest way of a world's truth leaves: the largest of WAY_RUNGS_M
+    (tried in order, up to the first without) at which `plan_for` on the lattice the
+    yardstick's plan was made on (``plan_spacing_m``, as `yardstick` gives it for its
+    ``spacing_m`` and ``headings``) still finds a plan
+    asking every robot to keep the collision threshold plus it from obstacles; 0.0 where it
+    finds none at the first rung (every way passes within that of the threshold, so a team
+    must track its path to within it all along); None where the yardstick has no plan
+    (``plan_spacing_m`` None). A plan at a larger clearance is a way at every smaller one too,
+    so the rungs stop at the first that fails. It measures the map, not the yardstick's plan:
+    the shortest way may graze an obstacle where a wider way a little longer exists."""
+    if plan_spacing_m is None:
+        return None
+    thr = world.scenario.limits.collision_threshold_m
+    turns = headings if plan_spacing_m == spacing_m else 2 * headings  # `yardstick`'s finer
+    room = 0.0
+    for rung in WAY_RUNGS_M:
+        if plan_for(world, plan_spacing_m, turns, clearance_m=thr + rung) is None:
+            break
+        room = rung
+    return room
 
 
 def rigid_ratio(world: World) -> float:
