@@ -23,7 +23,7 @@ from testbed.results.benchmark_tables import (
     tight_maps,
     wilson,
 )
-from testbed.results.yardstick import plan_for
+from testbed.results.yardstick import WAY_RUNGS_M, plan_for
 from testbed.training.executors import SerialExecutor
 
 from _support import one_line
@@ -52,6 +52,8 @@ def test_the_benchmark_writes_every_controller_against_the_planner(small_run: Pa
     # tracking a plan costs about the plan's path (a lag rounds corners)
     assert 0.97 < planner["ratio_to_planner_median"] < 1.05
     rows = read_rows(small_run)
+    assert all("way_slack_m" not in r for r in rows)  # the known world's maps are not split
+    assert all("tight" not in figures for figures in doc["controllers"].values())
     apf = [r for r in rows if r["controller"] == "apf"]
     for r in apf:
         if r["success"]:
@@ -123,17 +125,19 @@ def test_success_on_maps_with_a_plan_and_halts_on_the_others_are_counted_apart()
 
 def _map(name: str, slack: float | None) -> dict:
     return {"controller": "map", "map": name, "plan_found": slack is not None,
-            "plan_slack_m": slack}
+            "plan_slack_m": 0.0 if slack is not None else None, "way_slack_m": slack}
 
 
-def test_tight_maps_are_those_whose_plan_keeps_less_than_the_slack() -> None:
-    """A plan keeping just under TIGHT_SLACK_M over the threshold is tight, one keeping it
-    exactly is not, a map without a plan is neither; a planned map row from before the field
-    makes no split at all."""
-    maps = [_map("m1", 0.001), _map("m2", TIGHT_SLACK_M - 1e-9), _map("m3", TIGHT_SLACK_M),
-            _map("m4", 0.8), _map("m5", None)]
+def test_tight_maps_are_those_whose_widest_way_keeps_less_than_the_slack() -> None:
+    """A map whose widest way keeps just under TIGHT_SLACK_M over the threshold is tight, one
+    keeping it exactly is not, whatever its yardstick plan keeps; a map without a plan is
+    neither; a planned map row without the field (a run from before it, or on the known
+    world) makes no split at all. The cut is one of the rungs way_slack tries."""
+    assert TIGHT_SLACK_M in WAY_RUNGS_M
+    maps = [_map("m1", 0.0), _map("m2", TIGHT_SLACK_M - 1e-9), _map("m3", TIGHT_SLACK_M),
+            _map("m4", 0.2), _map("m5", None)]
     assert tight_maps(maps) == {"m1", "m2"}
-    old = {k: v for k, v in _map("m6", 0.01).items() if k != "plan_slack_m"}
+    old = {k: v for k, v in _map("m6", 0.0).items() if k != "way_slack_m"}
     assert tight_maps([*maps, old]) is None
     assert tight_maps([_map("m5", None), {**old, "plan_found": False}]) == set()
 
@@ -142,7 +146,7 @@ def test_success_on_tight_and_roomy_ways_is_counted_apart() -> None:
     """Of four maps with a plan two are tight (one success) and two roomy (both succeed); the
     map without a plan counts in neither; summary.md gives the split, "-" for a run without
     it."""
-    maps = [_map("m1", 0.01), _map("m2", 0.02), _map("m3", 0.3), _map("m4", 0.9),
+    maps = [_map("m1", 0.0), _map("m2", 0.0), _map("m3", 0.05), _map("m4", 0.2),
             _map("m5", None)]
     rows = [_r("a", "m1", True, 1.0, 1.0), _r("a", "m2", False, 0.0, 1.0),
             _r("a", "m3", True, 1.0, 1.0), _r("a", "m4", True, 1.0, 1.0),
@@ -182,6 +186,74 @@ def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, m
     assert plan is not None and spacing == 0.5 and asked == [(1.0, 16), (0.5, 32)]
     monkeypatch.setattr(bench, "plan_for", lambda *a, **k: None)
     assert bench.yardstick(flat_world) == (None, None)
+
+
+def test_way_slack_tries_the_rungs_up_to_the_first_without_a_way(flat_doc, write_scenario,
+                                                                  monkeypatch) -> None:
+    """way_slack asks the yardstick's planner for the threshold plus each rung in order, on
+    the lattice the yardstick's plan was made on (twice the headings on its finer one),
+    stops at the first rung without a plan and gives the last with one: 0.0 where the first
+    already has none, None where the yardstick had no plan (and then plans nothing)."""
+    import testbed.results.yardstick as bench
+    from testbed.scenario.load import load_scenario
+    from testbed.sim.world import build_world
+
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    asked: list[tuple] = []
+
+    def widest(top):  # a map whose ways keep at most the threshold plus ``top``
+        def plan(world, spacing_m, headings, clearance_m=None):  # noqa: ANN001, ANN202
+            asked.append((spacing_m, headings, round(clearance_m - 1.0, 6)))
+            return object() if clearance_m < 1.0 + top else None
+        return plan
+
+    monkeypatch.setattr(bench, "plan_for", widest(0.07))
+    assert bench.way_slack(world, 1.0, 1.0, 16) == 0.05
+    assert asked == [(1.0, 16, 0.02), (1.0, 16, 0.05), (1.0, 16, 0.1)]
+    asked.clear()
+    assert bench.way_slack(world, 0.5, 1.0, 16) == 0.05  # the finer lattice's plan
+    assert asked[0] == (0.5, 32, 0.02)
+    monkeypatch.setattr(bench, "plan_for", widest(0.01))
+    assert bench.way_slack(world, 1.0, 1.0, 16) == 0.0
+    monkeypatch.setattr(bench, "plan_for", widest(5.0))
+    assert bench.way_slack(world, 1.0, 1.0, 16) == WAY_RUNGS_M[-1]
+    asked.clear()
+    assert bench.way_slack(world, None, 1.0, 16) is None and asked == []
+
+
+@pytest.mark.parametrize(("threshold", "slack"), [(1.0, 0.2), (1.12, 0.1), (1.17, 0.05),
+                                                  (1.24, 0.0), (1.25, None)])
+def test_way_slack_of_a_gap_is_the_rung_below_the_room_it_leaves(
+        flat_doc, write_scenario, tmp_path, threshold, slack) -> None:  # noqa: ANN001
+    """A wall across the flat map with one gap of 13 cells (6.5 m): the analysis marks the
+    wall's 1 m either side as obstacles (its 2-cell patches of 0.5 m), so 4.5 m is free, and
+    a team whose robots sit 1 m either side of the gap's centre line passes it keeping
+    1.25 m from the obstacles (checked on the clearance field). Its widest way's slack is the
+    largest rung under 1.25 m less the threshold; at a 1.25 m threshold there is no way."""
+    import numpy as np
+
+    from testbed.results.yardstick import way_slack, yardstick
+    from testbed.scenario.load import load_scenario
+    from testbed.sim.world import build_world
+    from testbed.terrain.clearance import ClearanceField
+
+    height = np.zeros((61, 61))
+    height[:, 29:32] = 3.0
+    height[20:33, 29:32] = 0.0  # the gap, y 10-16 m, its centre line y = 13 m
+    np.save(tmp_path / "wall.npy", height)
+    flat_doc["terrain"] = {"source": "file", "path": "wall.npy", "resolution_m": 0.5}
+    flat_doc["team"] = {"initial": [[4, 14], [6, 14], [6, 12], [4, 12]],
+                        "target": [[24, 14], [26, 14], [26, 12], [24, 12]]}
+    flat_doc["limits"]["collision_threshold_m"] = threshold
+    world = build_world(load_scenario(write_scenario(flat_doc)))
+    x = np.linspace(5.0, 25.0, 401)
+    straight = np.stack([np.column_stack([x + dx, np.full_like(x, y)])
+                         for dx, y in ((-1, 14), (1, 14), (1, 12), (-1, 12))], axis=1)
+    _, clear = ClearanceField([world.tmap]).query(straight.reshape(1, -1, 2))
+    assert clear.min() == pytest.approx(1.25)
+    plan, spacing = yardstick(world, 1.0, 16)
+    assert (plan is None) == (slack is None)
+    assert way_slack(world, spacing, 1.0, 16) == slack
 
 
 def test_common_ratios_take_only_the_maps_every_controller_succeeded_on() -> None:

@@ -18,7 +18,7 @@ from testbed.results.benchmark import (
     read_rows,
     run_benchmark,
 )
-from testbed.results.yardstick import plan_for
+from testbed.results.yardstick import WAY_RUNGS_M, plan_for, way_slack
 from testbed.scenario.generate import (
     ORBITAL_DETECT_M,
     generate,
@@ -99,6 +99,8 @@ def test_orbital_rows_have_the_prior_planner_and_the_oracle(orbital_run: Path) -
         assert m["plan_slack_m"] == pytest.approx(
             m["plan_min_clearance_m"] - world.scenario.limits.collision_threshold_m)
         assert m["plan_length_m"] == pytest.approx(plan_for(world, headings=16).length_m)
+        assert m["way_slack_m"] == way_slack(world, m["plan_spacing_m"], 1.0, 16)
+        assert m["way_slack_m"] in (0.0, *WAY_RUNGS_M)
         assert m["prior_plan_length_m"] == pytest.approx(
             plan_for(world, headings=16, prior=True).length_m)
     planner = doc["controllers"][PLANNER]
