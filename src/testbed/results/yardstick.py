@@ -51,15 +51,15 @@ WAY_RUNGS_M = (0.02, 0.05, 0.1, 0.2)  # the slacks over the threshold `way_slack
 def way_slack(world: World, plan_spacing_m: float | None, spacing_m: float = 1.0,
               headings: int = 32) -> float | None:
     """How much room the widest way of a world's truth leaves: the largest of WAY_RUNGS_M
-    (tried in order, up to the first without) at which `plan_for` on the lattice the
+    (tried in order, up to the first without) at which `plan_for`, asking every robot to keep
+    the collision threshold plus it from obstacles, still finds a plan on the lattice the
     yardstick's plan was made on (``plan_spacing_m``, as `yardstick` gives it for its
-    ``spacing_m`` and ``headings``) still finds a plan
-    asking every robot to keep the collision threshold plus it from obstacles; 0.0 where it
-    finds none at the first rung (every way passes within that of the threshold, so a team
-    must track its path to within it all along); None where the yardstick has no plan
-    (``plan_spacing_m`` None). A plan at a larger clearance is a way at every smaller one too,
-    so the rungs stop at the first that fails. It measures the map, not the yardstick's plan:
-    the shortest way may graze an obstacle where a wider way a little longer exists."""
+    ``spacing_m`` and ``headings``); 0.0 where it finds none at the first rung (every way
+    passes within that of the threshold, so a team must track its path to within it all
+    along); None where the yardstick has no plan (``plan_spacing_m`` None). A plan at a
+    larger clearance is a way at every smaller one too, so the rungs stop at the first that
+    fails. It measures the map, not the yardstick's plan: the shortest way may graze an
+    obstacle where a wider way a little longer exists."""
     if plan_spacing_m is None:
         return None
     thr = world.scenario.limits.collision_threshold_m
