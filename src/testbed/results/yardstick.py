@@ -32,13 +32,19 @@ def plan_for(world: World, spacing_m: float = 1.0, headings: int = 32, prior: bo
     return planner.plan(world.layout.start, world.layout.goal)
 
 
+def lattices(spacing_m: float, headings: int) -> tuple[tuple[float, int], ...]:
+    """The lattices (spacing [m], headings) the yardstick tries, in order: the one asked for,
+    then one of half its spacing and twice its headings (a narrow way the coarser misses)."""
+    return ((spacing_m, headings), (spacing_m / 2, 2 * headings))
+
+
 def yardstick(world: World, spacing_m: float = 1.0, headings: int = 32, on_feet: bool = False
               ) -> tuple[Plan | None, float | None]:
     """The benchmark's yardstick plan (`plan_for`) and the lattice spacing it was made on:
     where the lattice has no plan, the plan on one of half the spacing and twice the headings
     (a narrow way the coarser lattice misses); (None, None) where neither has one, a map with
     no way for the team at all as far as the planner can tell."""
-    for spacing, turns in ((spacing_m, headings), (spacing_m / 2, 2 * headings)):
+    for spacing, turns in lattices(spacing_m, headings):
         plan = plan_for(world, spacing, turns, on_feet=on_feet)
         if plan is not None:
             return plan, spacing
@@ -50,20 +56,21 @@ WAY_RUNGS_M = (0.02, 0.05, 0.1, 0.2)  # the slacks over the threshold `way_slack
 
 def way_slack(world: World, plan_spacing_m: float | None, spacing_m: float = 1.0,
               headings: int = 32) -> float | None:
-    """How much room the widest way of a world's truth leaves: the largest of WAY_RUNGS_M
+    """How much room the widest way of a world's truth leaves, as far as the yardstick's lattice
+    can tell (a lower bound: a finer lattice may find a wider way): the largest of WAY_RUNGS_M
     (tried in order, up to the first without) at which `plan_for`, asking every robot to keep
-    the collision threshold plus it from obstacles, still finds a plan on the lattice the
-    yardstick's plan was made on (``plan_spacing_m``, as `yardstick` gives it for its
-    ``spacing_m`` and ``headings``); 0.0 where it finds none at the first rung (every way
-    passes within that of the threshold, so a team must track its path to within it all
-    along); None where the yardstick has no plan (``plan_spacing_m`` None). A plan at a
-    larger clearance is a way at every smaller one too, so the rungs stop at the first that
-    fails. It measures the map, not the yardstick's plan: the shortest way may graze an
-    obstacle where a wider way a little longer exists."""
+    the collision threshold plus it from obstacles, still finds a plan on the lattice of
+    `lattices` the yardstick's plan was made on (``plan_spacing_m``, as `yardstick` gives it for
+    its ``spacing_m`` and ``headings``); 0.0 where it finds none at the first rung (every way
+    passes within that of the threshold, so a team must track its path to within it all along);
+    None where the yardstick has no plan (``plan_spacing_m`` None). A plan at a larger clearance
+    is a way at every smaller one too, so the rungs stop at the first that fails. It measures
+    the map, not the yardstick's plan: the shortest way may graze an obstacle where a wider way
+    a little longer exists."""
     if plan_spacing_m is None:
         return None
     thr = world.scenario.limits.collision_threshold_m
-    turns = headings if plan_spacing_m == spacing_m else 2 * headings  # `yardstick`'s finer
+    turns = dict(lattices(spacing_m, headings))[plan_spacing_m]
     room = 0.0
     for rung in WAY_RUNGS_M:
         if plan_for(world, plan_spacing_m, turns, clearance_m=thr + rung) is None:
