@@ -129,6 +129,19 @@ def test_a_team_that_re_plans_gets_round_a_rock_its_map_lacked(hidden_rock) -> N
     assert m.min_obstacle_distance_m > 1.0
 
 
+def test_a_re_plans_event_names_the_clearance_its_plan_keeps(hidden_rock) -> None:
+    """Each re-plan's event in metrics.json names the clearance its plan was asked to keep:
+    the threshold, or with ``clearance_extra_m`` that much more, where the flat map round the
+    rock has the room (and the team then keeps it)."""
+    for extra, kept in ((0.0, "1.00"), (0.2, "1.20")):
+        m = episode_metrics(run_episode(hidden_rock, _guided(Replanning(
+            clearance_extra_m=extra)), "kinematic"), hidden_rock)
+        events = [e for e in m.link["events"] if "re-planned" in e]
+        assert m.success and events, m.end_note()
+        assert all(e.endswith(f" poses keeping {kept} m") for e in events), events
+    assert m.min_obstacle_distance_m > 1.15
+
+
 def test_a_robots_command_moves_only_with_what_a_message_carried(hidden_rock) -> None:
     """At a step, changing another robot's position (and so its scan) leaves every other
     robot's command as it was: that robot's news reaches them one step later."""
@@ -303,6 +316,6 @@ def test_a_team_that_cannot_rejoin_its_plan_plans_to_the_goal(hidden_rock, monke
     result = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
     m = episode_metrics(result, hidden_rock)
     assert m.success, m.end_note()
-    assert any(e.endswith("to the goal: re-planned " + e.split()[-2] + " poses")
+    assert any(e.endswith("to the goal: re-planned " + e.split()[-5] + " poses keeping 1.00 m")
                for e in m.link["events"])
     assert False in calls and True in calls and m.min_obstacle_distance_m > 1.0

@@ -191,9 +191,11 @@ def test_the_yardstick_falls_back_to_a_finer_lattice(write_scenario, flat_doc, m
 def test_way_slack_tries_the_rungs_up_to_the_first_without_a_way(flat_doc, write_scenario,
                                                                   monkeypatch) -> None:
     """way_slack asks the yardstick's planner for the threshold plus each rung in order, on
-    the lattice the yardstick's plan was made on (twice the headings on its finer one),
-    stops at the first rung without a plan and gives the last with one: 0.0 where the first
-    already has none, None where the yardstick had no plan (and then plans nothing)."""
+    the lattice the yardstick's plan was made on (twice the headings on its finer one), and
+    where that has no plan at a rung on the finer lattice, which the later rungs keep; it
+    stops at the first rung no lattice has a plan at and gives the last with one: 0.0 where
+    the first already has none, None where the yardstick had no plan (and then plans
+    nothing)."""
     import testbed.results.yardstick as bench
     from testbed.scenario.load import load_scenario
     from testbed.sim.world import build_world
@@ -201,18 +203,28 @@ def test_way_slack_tries_the_rungs_up_to_the_first_without_a_way(flat_doc, write
     world = build_world(load_scenario(write_scenario(flat_doc)))
     asked: list[tuple] = []
 
-    def widest(top):  # a map whose ways keep at most the threshold plus ``top``
+    def widest(top, fine=None):  # ways keep at most the threshold plus ``top`` (the finer
+        # lattice's plus ``fine``, the same where None)
         def plan(world, spacing_m, headings, clearance_m=None):  # noqa: ANN001, ANN202
             asked.append((spacing_m, headings, round(clearance_m - 1.0, 6)))
-            return object() if clearance_m < 1.0 + top else None
+            most = top if fine is None or spacing_m == 1.0 else fine
+            return object() if clearance_m < 1.0 + most else None
         return plan
 
     monkeypatch.setattr(bench, "plan_for", widest(0.07))
     assert bench.way_slack(world, 1.0, 1.0, 16) == 0.05
-    assert asked == [(1.0, 16, 0.02), (1.0, 16, 0.05), (1.0, 16, 0.1)]
+    assert asked == [(1.0, 16, 0.02), (1.0, 16, 0.05), (1.0, 16, 0.1), (0.5, 32, 0.1)]
     asked.clear()
     assert bench.way_slack(world, 0.5, 1.0, 16) == 0.05  # the finer lattice's plan
-    assert asked[0] == (0.5, 32, 0.02)
+    assert asked == [(0.5, 32, 0.02), (0.5, 32, 0.05), (0.5, 32, 0.1)]  # nothing finer
+    asked.clear()
+    monkeypatch.setattr(bench, "plan_for", widest(0.03, fine=0.15))  # the finer one is wider
+    assert bench.way_slack(world, 1.0, 1.0, 16) == 0.1
+    assert asked == [(1.0, 16, 0.02), (1.0, 16, 0.05), (0.5, 32, 0.05), (0.5, 32, 0.1),
+                     (0.5, 32, 0.2)]  # once dropped to the finer lattice, it stays there
+    asked.clear()
+    monkeypatch.setattr(bench, "plan_for", widest(0.07, fine=0.0))  # the finer one no wider
+    assert bench.way_slack(world, 1.0, 1.0, 16) == 0.05
     monkeypatch.setattr(bench, "plan_for", widest(0.01))
     assert bench.way_slack(world, 1.0, 1.0, 16) == 0.0
     monkeypatch.setattr(bench, "plan_for", widest(5.0))

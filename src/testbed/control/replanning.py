@@ -317,7 +317,7 @@ class ReplanningGFS:
 
         start_d = float(clear_of(start[None])[0])
         rest_d = clear_of(team.poses[goal_i:])
-        new = None
+        new, kept = None, thr
         for c in asked:
             ok = np.flatnonzero(rest_d > c)
             if start_d <= c or not ok.size:  # no plan starts or ends there at c
@@ -328,7 +328,7 @@ class ReplanningGFS:
                                    window, g.margin_m, g.margin_weight, tilt, g.spacing_m,
                                    g.headings)
                 if new is not None:
-                    goal_i = at
+                    goal_i, kept = at, c
                     break
             if new is not None:
                 break
@@ -341,7 +341,7 @@ class ReplanningGFS:
                     new = plan_between(shared, ground, offsets, start, team.poses[-1], c, 0.0,
                                        g.margin_m, g.margin_weight, tilt, spacing, headings)
                 if new is not None:
-                    goal_i = len(team.poses) - 1
+                    goal_i, kept = len(team.poses) - 1, c
                     why += ", to the goal"
                     break
         team.replans += 1
@@ -356,7 +356,7 @@ class ReplanningGFS:
         team.poses, team.paths = splice(team.poses, goal_i, new), None
         team.along = centre_along(team.poses)
         team.place, team.best, team.since = 0, 0.0, t
-        team.log.append((t, f"{why}: re-planned {len(new)} poses"))
+        team.log.append((t, f"{why}: re-planned {len(new)} poses keeping {kept:.2f} m"))
         return True
 
 

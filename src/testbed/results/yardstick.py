@@ -56,24 +56,29 @@ WAY_RUNGS_M = (0.02, 0.05, 0.1, 0.2)  # the slacks over the threshold `way_slack
 
 def way_slack(world: World, plan_spacing_m: float | None, spacing_m: float = 1.0,
               headings: int = 32) -> float | None:
-    """How much room the widest way of a world's truth leaves, as far as the yardstick's lattice
-    can tell (a lower bound: a finer lattice may find a wider way): the largest of WAY_RUNGS_M
-    (tried in order, up to the first without) at which `plan_for`, asking every robot to keep
-    the collision threshold plus it from obstacles, still finds a plan on the lattice of
-    `lattices` the yardstick's plan was made on (``plan_spacing_m``, as `yardstick` gives it for
-    its ``spacing_m`` and ``headings``); 0.0 where it finds none at the first rung (every way
-    passes within that of the threshold, so a team must track its path to within it all along);
-    None where the yardstick has no plan (``plan_spacing_m`` None). A plan at a larger clearance
-    is a way at every smaller one too, so the rungs stop at the first that fails. It measures
-    the map, not the yardstick's plan: the shortest way may graze an obstacle where a wider way
-    a little longer exists."""
+    """How much room the widest way of a world's truth leaves, as far as the yardstick's
+    lattices can tell (a lower bound: a finer lattice still may find a wider way): the largest
+    of WAY_RUNGS_M (tried in order, up to the first without) at which `plan_for`, asking every
+    robot to keep the collision threshold plus it from obstacles, still finds a plan. Each rung
+    is tried as the yardstick tries a map (`lattices`): on the lattice its plan was made on
+    (``plan_spacing_m``, as `yardstick` gives it for its ``spacing_m`` and ``headings``), then
+    where that has none on the finer one, where the later rungs stay (a wider way the coarse
+    lattice misses). 0.0 where no lattice has a plan at the first rung (every way passes
+    within that of the threshold, so a team must track its path to within it all along); None
+    where the yardstick has no plan (``plan_spacing_m`` None). A plan at a larger clearance is
+    a way at every smaller one too, so the rungs stop at the first that fails. It measures the
+    map, not the yardstick's plan: the shortest way may graze an obstacle where a wider way a
+    little longer exists."""
     if plan_spacing_m is None:
         return None
     thr = world.scenario.limits.collision_threshold_m
-    turns = dict(lattices(spacing_m, headings))[plan_spacing_m]
+    ladder = lattices(spacing_m, headings)
+    i = [s for s, _ in ladder].index(plan_spacing_m)
     room = 0.0
     for rung in WAY_RUNGS_M:
-        if plan_for(world, plan_spacing_m, turns, clearance_m=thr + rung) is None:
+        while i < len(ladder) and plan_for(world, *ladder[i], clearance_m=thr + rung) is None:
+            i += 1  # no way at this rung here: the finer lattice, for this rung and the rest
+        if i == len(ladder):
             break
         room = rung
     return room
