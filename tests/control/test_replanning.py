@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from testbed.control.files import load_controller
+from testbed.control.files import load_controller, replanning_of
 from testbed.control.knowledge import Link, TeamKnowledge
-from testbed.control.replanning import Replanning, ReplanningGFS, replanning_of
+from testbed.control.replanning import Replanning, ReplanningGFS
 from testbed.episodes.metrics import episode_metrics
 from testbed.episodes.runner import run_episode
 from testbed.planning.guide import Guidance

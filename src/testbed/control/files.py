@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -15,8 +16,9 @@ from testbed.control.base import Controller
 from testbed.control.genome import N_GENES, Universes, fis_pair
 from testbed.control.gfs import GFSController
 from testbed.control.guided import GuidedController
+from testbed.control.knowledge import Link
 from testbed.control.plugins import BUILTIN, from_factory, is_factory
-from testbed.control.replanning import Replanning, replanning_of, replanning_record
+from testbed.control.replanning import Replanning
 from testbed.errors import ControllerFileError, finite_number, read_text_file
 from testbed.planning.guide import Guidance
 
@@ -215,3 +217,42 @@ def gfs_from_dict(data: dict[str, Any], where: str) -> GFSController | GuidedCon
     universes = Universes(**values)
     gfs = GFSController(g, universes)
     return gfs if guidance is None else GuidedController(gfs, guidance, replanning=replanning)
+
+
+def replanning_record(replanning: Replanning | None) -> dict | None:
+    """A `Replanning` as a controller file's (and a training's run.json's) ``replanning``
+    object, which `replanning_of` reads back: its numbers; the link is left out, so the
+    reader gives it the default one."""
+    if replanning is None:
+        return None
+    return {name: getattr(replanning, name) for name in Replanning.__dataclass_fields__
+            if name != "link"}
+
+
+def replanning_of(data: object) -> Replanning:
+    """A `Replanning` from a controller file's ``replanning`` object (its ``link`` too).
+
+    Raises:
+        ValueError: For an unknown key or a bad value.
+    """
+    if not isinstance(data, dict):
+        raise ValueError("'replanning' must be an object")
+    valid = set(Replanning.__dataclass_fields__)
+    unknown = sorted(set(data) - valid)
+    if unknown:
+        raise ValueError(f"unknown replanning setting {unknown[0]!r} (valid: "
+                         f"{', '.join(sorted(valid))})")
+    values = dict(data)
+    if "link" in values:
+        link = values["link"]
+        if not isinstance(link, dict) or set(link) - set(Link.__dataclass_fields__):
+            raise ValueError(f"'replanning.link' must be an object with keys of "
+                             f"{', '.join(Link.__dataclass_fields__)}")
+        values["link"] = Link(**link)
+    for name, value in values.items():
+        if name == "hazard_m" and value is None:
+            continue
+        if name != "link" and (not isinstance(value, int | float) or isinstance(value, bool)
+                               or not math.isfinite(value) or value < 0):
+            raise ValueError(f"replanning {name!r} must be a finite number >= 0, got {value!r}")
+    return Replanning(**values)

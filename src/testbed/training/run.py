@@ -20,7 +20,8 @@ from typing import Any
 
 from testbed import _repo
 from testbed._io import atomic_write_json, prepare_out_dir, run_lock
-from testbed.control.replanning import Replanning, replanning_of, replanning_record
+from testbed.control.files import replanning_of, replanning_record
+from testbed.control.replanning import Replanning
 from testbed.errors import RunError, SettingError
 from testbed.planning.guide import Guidance
 from testbed.scenario.load import load_scenario

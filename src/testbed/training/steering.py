@@ -23,7 +23,8 @@ from __future__ import annotations
 from dataclasses import fields, replace
 from typing import Any
 
-from testbed.control.replanning import Replanning, replanning_of
+from testbed.control.files import replanning_of
+from testbed.control.replanning import Replanning
 from testbed.errors import SettingError
 from testbed.planning.guide import Guidance
 from testbed.training.fitness import name_values
