@@ -59,3 +59,15 @@ def one_line(capsys: Any, code: int, *fragments: str) -> str:
     for fragment in fragments:
         assert fragment in err[0], err[0]
     return err[0]
+
+
+def plain_clearance(tmap, xy: np.ndarray) -> float:  # noqa: ANN001
+    """The distance from a point to the nearest obstacle cell's rectangle or the map's edge
+    of a traversability map, cell by cell (a reference for `ClearanceField`)."""
+    ny, nx = tmap.traversable.shape
+    best = min(xy[0], xy[1], (nx - 1) * tmap.dx - xy[0], (ny - 1) * tmap.dy - xy[1])
+    for r, c in zip(*np.nonzero(~tmap.traversable), strict=True):
+        gx = max(abs(xy[0] - c * tmap.dx) - tmap.dx / 2, 0.0)
+        gy = max(abs(xy[1] - r * tmap.dy) - tmap.dy / 2, 0.0)
+        best = min(best, float(np.hypot(gx, gy)))
+    return best

@@ -12,6 +12,8 @@ from testbed.episodes.runner import run_episode
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
 
+from _support import plain_clearance
+
 
 def _reactive():
     """The shipped reactive GFS (the genome these tests steer)."""
@@ -120,17 +122,30 @@ def test_with_heed_below_plan_a_robot_ignores_an_obstacle_its_path_already_passe
         GuidedGFS(Spy(), [line], heed_below_plan_m=0.1)  # type: ignore[arg-type]
 
 
-def _plain_clearance(world, xy: np.ndarray) -> float:  # noqa: ANN001
-    """The distance from a point to the nearest obstacle cell's rectangle or the map's edge,
-    cell by cell."""
-    t = world.tmap
-    ny, nx = t.traversable.shape
-    best = min(xy[0], xy[1], (nx - 1) * t.dx - xy[0], (ny - 1) * t.dy - xy[1])
-    for r, c in zip(*np.nonzero(~t.traversable), strict=True):
-        gx = max(abs(xy[0] - c * t.dx) - t.dx / 2, 0.0)
-        gy = max(abs(xy[1] - r * t.dy) - t.dy / 2, 0.0)
-        best = min(best, float(np.hypot(gx, gy)))
-    return best
+def test_the_heed_rule_reads_clearance_at_where_given() -> None:
+    """With ``clearance_at`` (a re-planning team's clearance on its map now), the rule reads
+    it, at each robot's place, not the paths' own: robot 3's path keeps 1.5 m on the map it
+    was planned on but 1.3 m now, so at 1.35 m from its obstacle it is on its path and
+    ignores it. Paths without their clearance are then accepted."""
+    seen, asked = [], []
+
+    class Spy:
+        def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
+            seen.append(heed)
+            return np.zeros(obs.position.shape)
+
+    def now(e: np.ndarray, place: np.ndarray) -> np.ndarray:
+        asked.append((e.copy(), place.copy()))
+        return np.array([[1.5, 1.5, 1.3, 1.5]])
+
+    line = _line_paths(4)
+    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0], [17.0, 30.0]])
+    sensed = Observation(**{**_obs(pos).__dict__,
+                            "obstacle_distance": np.array([[1.45, 2.0, 1.35, 2.0]])})
+    GuidedGFS(Spy(), [line], heed_below_plan_m=0.1, clearance_at=now)(sensed)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(seen[0], [[False, False, False, True]])
+    np.testing.assert_array_equal(asked[0][0], [0])
+    np.testing.assert_array_equal(asked[0][1], [[6, 6, 6, 34]])  # the samples at x = 3, 17
 
 
 def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
@@ -150,7 +165,7 @@ def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
     pts = np.stack([np.column_stack([x, np.full(6, 12.2)]),
                     np.column_stack([x, np.full(6, 29.0)])], axis=1)
     got = heeding(RobotPaths.of(pts), world, planned=True).clearance
-    want = [[_plain_clearance(world, p) for p in row] for row in pts]
+    want = [[plain_clearance(world.tmap, p) for p in row] for row in pts]
     np.testing.assert_allclose(got, want, atol=1e-9)
     assert len(np.unique(np.round(got, 6))) > 4
     assert np.isinf(heeding(RobotPaths.of(pts), world, planned=False).clearance).all()
