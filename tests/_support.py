@@ -32,6 +32,18 @@ def flat() -> dict[str, Any]:
     return copy.deepcopy(FLAT)
 
 
+def unmapped(feature: dict[str, Any]) -> dict[str, Any]:
+    """The flat map with one feature on the ground that its prior lacks, the team driving
+    20 m east along y = 15 and sensing 8 m (a scenario document)."""
+    doc = flat()
+    doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
+                   "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
+    doc["prior"] = dict(doc["terrain"])
+    doc["terrain"] = {**doc["terrain"], "features": [feature]}
+    doc["sensing"] = {"range_m": 8.0}
+    return doc
+
+
 def save_history(path: Path, n: int = 10, **override: Any) -> Path:
     """Write a history.npz of n samples of a still 4-robot team, with arrays overridden."""
     arrays = {"t": np.arange(n) * 0.1, "robot_pos": np.zeros((n, 4, 3)),

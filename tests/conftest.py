@@ -16,7 +16,7 @@ from testbed.scenario.dump import to_toml
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import World, build_world
 
-from _support import PAPER_SCENARIOS, SCENARIO_DIR, flat
+from _support import PAPER_SCENARIOS, SCENARIO_DIR, flat, unmapped
 
 
 @pytest.fixture
@@ -40,16 +40,11 @@ def write_scenario(tmp_path: Path):
 
 
 @pytest.fixture
-def hidden_rock_file(write_scenario, flat_doc: dict[str, Any]) -> Path:  # noqa: ANN001
+def hidden_rock_file(write_scenario) -> Path:  # noqa: ANN001
     """The flat 30 m map with a mesa on the team's straight way that its prior lacks, and an
     8 m sensing range (a scenario file)."""
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "disc", "center": [15.0, 15.5], "radius": 0.6, "height_m": 0.6}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    return write_scenario(flat_doc)
+    return write_scenario(unmapped({"shape": "disc", "center": [15.0, 15.5], "radius": 0.6,
+                                    "height_m": 0.6}))
 
 
 @pytest.fixture

@@ -24,7 +24,7 @@ from testbed.terrain.contact import RestSurface, rest_height
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.traversability import TraversabilityMap
 
-from _support import REPO, flat, plain_clearance
+from _support import REPO, plain_clearance, unmapped
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
@@ -176,16 +176,11 @@ def test_a_robots_command_moves_only_with_what_a_message_carried(hidden_rock) ->
 
 
 @pytest.fixture
-def side_rock(write_scenario, flat_doc):
+def side_rock(write_scenario):
     """The hidden-rock task with the mesa 5 m beside the team's straight way instead: sensed
     on the way, too far from the plan to block it."""
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "disc", "center": [15.0, 20.2], "radius": 0.6, "height_m": 0.6}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    return build_world(load_scenario(write_scenario(flat_doc)))
+    return build_world(load_scenario(write_scenario(unmapped(
+        {"shape": "disc", "center": [15.0, 20.2], "radius": 0.6, "height_m": 0.6}))))
 
 
 def test_the_heed_rule_reads_the_clearance_on_the_shared_map_now(side_rock) -> None:
@@ -279,14 +274,8 @@ def test_with_hazards_a_sensed_bump_is_kept_clear_of_as_an_obstacle() -> None:
 
 def test_a_teams_episode_does_not_depend_on_its_batch(hidden_rock, write_scenario) -> None:
     """Alone, or beside another team that re-plans at other times, the same episode."""
-    flat_doc = flat()  # a fresh copy: hidden_rock's edits are not this map's
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "disc", "center": [19.0, 14.5], "radius": 0.6, "height_m": 0.6}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    other = build_world(load_scenario(write_scenario(flat_doc)))
+    other = build_world(load_scenario(write_scenario(unmapped(
+        {"shape": "disc", "center": [19.0, 14.5], "radius": 0.6, "height_m": 0.6}))))
     from testbed.episodes.runner import run_episodes
 
     alone = run_episode(hidden_rock, _guided(Replanning()), "kinematic")
@@ -330,16 +319,11 @@ def test_the_re_planners_surface_widens_the_sensed_bumps() -> None:
 
 
 @pytest.fixture
-def hidden_wall(write_scenario, flat_doc):
+def hidden_wall(write_scenario):
     """The flat 30 m map with a wall right across it between start and target, which its
     prior lacks: there is no way at all."""
-    flat_doc["team"] = {"initial": [[4, 16], [6, 16], [6, 14], [4, 14]],
-                        "target": [[24, 16], [26, 16], [26, 14], [24, 14]]}
-    flat_doc["prior"] = dict(flat_doc["terrain"])
-    flat_doc["terrain"] = {**flat_doc["terrain"], "features": [
-        {"shape": "rect", "center": [15.0, 15.0], "size": [1.0, 40.0], "height_m": 1.0}]}
-    flat_doc["sensing"] = {"range_m": 8.0}
-    return build_world(load_scenario(write_scenario(flat_doc)))
+    return build_world(load_scenario(write_scenario(unmapped(
+        {"shape": "rect", "center": [15.0, 15.0], "size": [1.0, 40.0], "height_m": 1.0}))))
 
 
 def test_a_team_with_no_way_to_its_goal_halts_short_of_what_blocks_it(hidden_wall) -> None:
