@@ -122,32 +122,6 @@ def test_with_heed_below_plan_a_robot_ignores_an_obstacle_its_path_already_passe
         GuidedGFS(Spy(), [line], heed_below_plan_m=0.1)  # type: ignore[arg-type]
 
 
-def test_the_heed_rule_reads_clearance_at_where_given() -> None:
-    """With ``clearance_at`` (a re-planning team's clearance on its map now), the rule reads
-    it, at each robot's place, not the paths' own: robot 3's path keeps 1.5 m on the map it
-    was planned on but 1.3 m now, so at 1.35 m from its obstacle it is on its path and
-    ignores it. Paths without their clearance are then accepted."""
-    seen, asked = [], []
-
-    class Spy:
-        def __call__(self, obs: Observation, heed: np.ndarray | None = None) -> np.ndarray:
-            seen.append(heed)
-            return np.zeros(obs.position.shape)
-
-    def now(e: np.ndarray, place: np.ndarray) -> np.ndarray:
-        asked.append((e.copy(), place.copy()))
-        return np.array([[1.5, 1.5, 1.3, 1.5]])
-
-    line = _line_paths(4)
-    pos = np.array([[3.0, 0.0], [3.0, 10.0], [3.0, 20.0], [17.0, 30.0]])
-    sensed = Observation(**{**_obs(pos).__dict__,
-                            "obstacle_distance": np.array([[1.45, 2.0, 1.35, 2.0]])})
-    GuidedGFS(Spy(), [line], heed_below_plan_m=0.1, clearance_at=now)(sensed)  # type: ignore[arg-type]
-    np.testing.assert_array_equal(seen[0], [[False, False, False, True]])
-    np.testing.assert_array_equal(asked[0][0], [0])
-    np.testing.assert_array_equal(asked[0][1], [[6, 6, 6, 34]])  # the samples at x = 3, 17
-
-
 def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
         write_scenario, flat_doc, tmp_path) -> None:  # noqa: ANN001
     """On a map with a ridge across it, a sample's clearance is its exact distance to the

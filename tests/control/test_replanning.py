@@ -19,12 +19,11 @@ from testbed.planning.local import centre_along, dense_poses, fit_pose, plan_bet
 from testbed.planning.moves import robots
 from testbed.scenario.load import load_scenario
 from testbed.sim.world import build_world
-from testbed.terrain.clearance import ClearanceField
 from testbed.terrain.contact import RestSurface, rest_height
 from testbed.terrain.elevation import ElevationMap
 from testbed.terrain.traversability import TraversabilityMap
 
-from _support import REPO, plain_clearance, unmapped
+from _support import REPO, unmapped
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
@@ -173,56 +172,6 @@ def test_a_robots_command_moves_only_with_what_a_message_carried(hidden_rock) ->
     a(type(obs)(**{**obs.__dict__, **later}))  # one step later the news has arrived
     b(type(obs)(**{**other.__dict__, **later}))
     assert not np.array_equal(ka.positions, kb.positions)
-
-
-@pytest.fixture
-def side_rock(write_scenario):
-    """The hidden-rock task with the mesa 5 m beside the team's straight way instead: sensed
-    on the way, too far from the plan to block it."""
-    return build_world(load_scenario(write_scenario(unmapped(
-        {"shape": "disc", "center": [15.0, 20.2], "radius": 0.6, "height_m": 0.6}))))
-
-
-def test_the_heed_rule_reads_the_clearance_on_the_shared_map_now(side_rock) -> None:
-    """`ReplanningGFS.clearance_at` is the distance from a robot's path sample to the nearest
-    obstacle or edge of the team's shared map as it is now (a plain cell-by-cell reference):
-    the prior's before the team has sensed the rock, the truth's once the news arrives."""
-    bound = _guided(Replanning()).bind([side_rock])
-    team = bound.teams[0]
-    paths = bound._paths(team)
-    place = np.array([[int(np.argmin(np.abs(paths.points[:, i, 0] - 15.0))) for i in range(4)]])
-    e = np.array([0])
-    at = paths.points[place[0], np.arange(4)]
-    before = bound.clearance_at(e, place)[0]
-    np.testing.assert_allclose(before, [plain_clearance(side_rock.prior_tmap, p) for p in at])
-    here = np.array(side_rock.scenario.team.initial)[:, :2] + [6.0, 0.0]  # 4 m short of the rock
-    team.knowledge.step(0, here)
-    team.knowledge.step(1, here)  # delivered
-    now = bound.clearance_at(e, place)[0]
-    np.testing.assert_allclose(now, [plain_clearance(side_rock.tmap, p) for p in at])
-    assert (now < before - 5.0)[[0, 1]].all()  # robots 1, 2 (y = 16) pass the rock near
-
-
-def test_a_team_passing_a_sensed_rock_beside_its_path_stays_on_its_path(side_rock,
-                                                                        monkeypatch) -> None:
-    """Passing the rock it sensed, no re-plan due, the team's robots stay within 5 cm of
-    their straight paths; read on the map the plan was made on (where the path keeps 14 m),
-    the rock looks nearer than the path keeps, FIS2 pushes, and they stray over 15 cm."""
-    def off(result) -> np.ndarray:  # noqa: ANN001
-        return np.abs(result.robot_pos[:, :, 1] - [16.0, 16.0, 14.0, 14.0]).max(axis=0)
-
-    live = run_episode(side_rock, _guided(Replanning()), "kinematic")
-    assert episode_metrics(live, side_rock).success and live.link["replans"] == 0
-    assert off(live).max() < 0.05, off(live)
-
-    def planned_map(self, e, place):  # noqa: ANN001, ANN202
-        team = self.teams[int(e[0])]
-        points = self._paths(team).points[place[0], np.arange(place.shape[1])]
-        return ClearanceField([team.knowledge.prior]).query(points[None])[1]
-
-    monkeypatch.setattr(ReplanningGFS, "clearance_at", planned_map)
-    stale = run_episode(side_rock, _guided(Replanning()), "kinematic")
-    assert stale.link["replans"] == 0 and off(stale).max() > 0.15, off(stale)
 
 
 def test_replanning_settings_are_checked() -> None:

@@ -27,7 +27,7 @@ an episode runner binds it to its worlds (`GuidedController.bind`), which plans 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -114,27 +114,23 @@ class RobotPaths:
                                 for i, tree in enumerate(self._trees)])
 
 
-def heeds(obs: Observation, at_end: np.ndarray, to_target: np.ndarray,
-          keeps: Callable[[], np.ndarray], heed_within_m: float | None = None,
+def heeds(obs: Observation, at_end: np.ndarray, to_target: np.ndarray, clear: np.ndarray,
+          place: np.ndarray, heed_within_m: float | None = None,
           heed_below_plan_m: float | None = None) -> np.ndarray:
     """(B, N) whether each robot's FIS2 heeds its obstacle: on the way in (``at_end``), only
     one nearer than its target (``to_target`` away); with ``heed_within_m``, only one nearer
     than that; before the way in, with ``heed_below_plan_m``, only one nearer than its path
-    keeps at its place (``keeps()``, (B, N), asked for only then) by more than that. The
-    guided GFS's and the rigid steering's rule alike."""
+    keeps at its place (``clear``, (E, M, N), at the sample ``place``, (B, N)) by more than
+    that. The guided GFS's and the rigid steering's rule alike."""
     d = obs.obstacle_distance
     heed = ~at_end | (d <= to_target)
     if heed_within_m is not None:
         heed &= d < heed_within_m
     if heed_below_plan_m is None:
         return heed
-    return heed & (at_end | (d < keeps() - heed_below_plan_m))
-
-
-def path_keeps(clear: np.ndarray, e: np.ndarray, place: np.ndarray) -> np.ndarray:
-    """(B, N) the clearance each robot's path keeps at its place: of the samples' clearance
-    ``clear`` ((E, M, N)), row e (B,) at the samples ``place`` (B, N)."""
-    return clear[e[:, None], place, np.arange(place.shape[1])[None, :]]
+    e = np.asarray(obs.episode, dtype=np.intp)
+    keeps = clear[e[:, None], place, np.arange(place.shape[1])[None, :]]
+    return heed & (at_end | (d < keeps - heed_below_plan_m))
 
 
 def heeding(paths: RobotPaths, world: World, planned: bool) -> RobotPaths:
@@ -173,10 +169,6 @@ class GuidedGFS:
             along the plan (`RobotPaths.plan_along`), not along each robot's own path.
         heed_within_m: FIS2 heeds only an obstacle nearer than this, in [m]; None: no such
             bound.
-        clearance_at: With it, the clearance that ``heed_below_plan_m`` reads: (B, N) the
-            clearance each robot's path keeps at its place, from the episodes (B,) and the
-            places (B, N) (a re-planning team's, on its current map); None: the paths' own
-            ``clearance``.
     """
 
     gfs: GFSController
@@ -187,7 +179,6 @@ class GuidedGFS:
     heed_below_plan_m: float | None = None
     lookahead_on_plan: bool = False
     heed_within_m: float | None = None
-    clearance_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
     name: str = "gfs-guided"
     _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
     _clear: np.ndarray = field(init=False, repr=False)  # (E, M, N) the samples' clearance
@@ -197,16 +188,14 @@ class GuidedGFS:
     _span: int = field(init=False, repr=False)
 
     @classmethod
-    def steered(cls, gfs: GFSController, paths: Sequence[RobotPaths], guidance: Guidance,
-                clearance_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-                ) -> GuidedGFS:
-        """The GFS on these paths, steering as a `Guidance` says (its look-ahead and rules),
-        its heed rule reading ``clearance_at`` where given."""
+    def steered(cls, gfs: GFSController, paths: Sequence[RobotPaths],
+                guidance: Guidance) -> GuidedGFS:
+        """The GFS on these paths, steering as a `Guidance` says (its look-ahead and rules)."""
         return cls(gfs, paths, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
                    heed_below_plan_m=guidance.heed_below_plan_m,
                    lookahead_on_plan=guidance.lookahead_on_plan,
-                   heed_within_m=guidance.heed_within_m, clearance_at=clearance_at)
+                   heed_within_m=guidance.heed_within_m)
 
     def __post_init__(self) -> None:
         n = max((p.points.shape[1] for p in self.paths), default=0)
@@ -214,10 +203,9 @@ class GuidedGFS:
         points = np.zeros((len(self.paths), m, n, 2))
         along = np.full((len(self.paths), m, n), np.inf)
         clear = np.full((len(self.paths), m, n), np.inf)
-        if (self.heed_below_plan_m is not None and self.clearance_at is None
-                and any(p.clearance is None for p in self.paths)):
+        if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
             raise ValueError("heed_below_plan_m needs the paths' clearance "
-                             "(RobotPaths.with_clearance) or clearance_at")
+                             "(RobotPaths.with_clearance)")
         reach = max(_WINDOW_M, self.lookahead_m)
         span = 1
         for e, p in enumerate(self.paths):
@@ -308,32 +296,22 @@ class GuidedGFS:
             angle = wrap_angle(angle + obs.target_error[..., 1])
         guided = Observation(**{**obs.__dict__, "target": tgt, "target_distance": dist,
                                 "target_angle": angle})
-        e = np.asarray(obs.episode, dtype=np.intp)
-        place = self._place[e]  # `_look` has just set the places
-        return self.gfs(guided, heed=heeds(obs, at_end, dist, lambda: self._keeps(e, place),
+        e = np.asarray(obs.episode, dtype=np.intp)  # `_look` has just set the places
+        return self.gfs(guided, heed=heeds(obs, at_end, dist, self._clear, self._place[e],
                                            self.heed_within_m, self.heed_below_plan_m))
-
-    def _keeps(self, e: np.ndarray, place: np.ndarray) -> np.ndarray:
-        """(B, N) the clearance each robot's path keeps at its place (``clearance_at``'s)."""
-        if self.clearance_at is not None:
-            return self.clearance_at(e, place)
-        return path_keeps(self._clear, e, place)
 
 
 def steer(gfs: GFSController, paths: Sequence[RobotPaths], guidance: Guidance,
-          worlds: Sequence[World], link: Link | None = None,
-          clearance_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-          ) -> GuidedGFS | RigidGFS:
+          worlds: Sequence[World], link: Link | None = None) -> GuidedGFS | RigidGFS:
     """The steering a `Guidance` asks for on these paths (one per world): each robot to its
     own look-ahead point (`GuidedGFS`), or with ``rigid`` every robot along its vertex of
     the object's motion (`testbed.control.rigid.RigidGFS`; ``link`` carries the shared
-    pushes of ``share_avoidance``); the heed rule reads ``clearance_at`` where given
-    (`GuidedGFS`)."""
+    pushes of ``share_avoidance``)."""
     if guidance.rigid:
         from testbed.control.rigid import RigidGFS
 
-        return RigidGFS.steered(gfs, paths, worlds, guidance, link, clearance_at)
-    return GuidedGFS.steered(gfs, paths, guidance, clearance_at)
+        return RigidGFS.steered(gfs, paths, worlds, guidance, link)
+    return GuidedGFS.steered(gfs, paths, guidance)
 
 
 @dataclass(frozen=True, eq=False)

@@ -94,7 +94,6 @@ class TeamKnowledge:
         self.known = np.zeros(prior.traversable.shape, dtype=bool)  # cells sensed and shared
         self.positions: np.ndarray | None = None  # (N, 2) the latest delivered positions
         self.positions_step = -1
-        self.revision = 0  # how many deliveries have changed the shared map
         self.messages = 0  # messages delivered (robots x steps)
         self.resends = 0
         self._pending: list[tuple[int, int, np.ndarray | None, np.ndarray]] = []
@@ -161,7 +160,6 @@ class TeamKnowledge:
                 bumps.append(moved)
             changed = fresh[self._differs.reshape(-1)[fresh]]
             flat_map[changed] = truth[changed]
-            self.revision += bool(changed.size)
             new.append(changed[~truth[changed]])
             if self.positions is None:
                 self.positions = np.full((len(positions), 2), np.nan)

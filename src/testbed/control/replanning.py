@@ -21,7 +21,7 @@ shared positions: a team whose place on its plan has moved less than ``stall_m``
 ``stall_s`` re-plans from where it stands with ``stall_extra_m`` more clearance, so the new
 stretch leaves room around what held it. Each robot then steers along its own path of the
 plan as the guided GFS does (`testbed.control.guided.GuidedGFS`, its heed rule reading the
-clearance its path keeps on the shared map as it is at that step).
+path's clearance on the shared map).
 
 Planning takes no simulated time (the simulation waits for it).
 """
@@ -118,9 +118,8 @@ class _Team:
     best: float = 0.0  # the farthest place reached since the stall window began [m]
     since: float = 0.0  # when that window began [s]
     log: list[tuple[float, str]] = field(default_factory=list)
-    paths: RobotPaths | None = None  # the plan's robot paths
+    paths: RobotPaths | None = None  # the plan's robot paths, with their clearance then
     halted: bool = False  # the shared map has no way to the goal: the team stopped
-    field: tuple[int, ClearanceField] | None = None  # the shared map's, at that revision
 
 
 class ReplanningGFS:
@@ -157,32 +156,17 @@ class ReplanningGFS:
         return _Team(world, knowledge, poses, centre_along(poses))
 
     def _paths(self, team: _Team) -> RobotPaths:
-        """The team's robot paths (computed once a plan)."""
+        """The team's robot paths, with their clearance on the shared map as it was when the
+        plan was made (computed once a plan, so that a team's steering never depends on when
+        another episode of the batch re-plans)."""
         if team.paths is None:
-            team.paths = RobotPaths.of(robot_paths(team.poses, team.world.layout.offsets),
-                                       SPACING_M)
+            paths = RobotPaths.of(robot_paths(team.poses, team.world.layout.offsets), SPACING_M)
+            team.paths = paths.with_clearance(team.knowledge.shared_map())
         return team.paths
 
     def _steer(self) -> GuidedGFS | RigidGFS:
         return steer(self.gfs, [self._paths(t) for t in self.teams], self.guidance,
-                     [t.world for t in self.teams], self.rules.link, self.clearance_at)
-
-    def clearance_at(self, e: np.ndarray, place: np.ndarray) -> np.ndarray:
-        """(B, N) the clearance each robot's path keeps at its place (samples ``place``,
-        (B, N), of episodes e, (B,)) on its team's shared map as it is now: what the heed rule
-        reads (`GuidedGFS.clearance_at`), so that a robot on its path past a rock the team
-        has sensed since it planned does not take the rock for a drift towards it. Each
-        team's own map alone decides its value."""
-        out = np.empty(place.shape)
-        robots = np.arange(place.shape[1])
-        for row, ep in enumerate(np.asarray(e, dtype=np.intp)):
-            team = self.teams[ep]
-            k = team.knowledge
-            if team.field is None or team.field[0] != k.revision:
-                team.field = (k.revision, ClearanceField([k.shared_map()]))
-            points = self._paths(team).points[place[row], robots]
-            out[row] = team.field[1].query(points[None])[1][0]
-        return out
+                     [t.world for t in self.teams], self.rules.link)
 
     def link_record(self, e: int) -> dict:
         """What episode e's link carried and how its team re-planned (for metrics.json)."""

@@ -30,14 +30,14 @@ the goal's (the pose that best fits the robots' targets).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from testbed.control.gfs import GFSController, _sign
-from testbed.control.guided import _WINDOW_M, RobotPaths, heeds, path_keeps
+from testbed.control.guided import _WINDOW_M, RobotPaths, heeds
 from testbed.control.knowledge import Link
 from testbed.control.sensing import HEADING_MIN_SPEED, Observation, relative_angle, wrap_angle
 from testbed.control.sharing import PushBroadcast
@@ -95,8 +95,6 @@ class RigidGFS:
             robot's own path keeps at the object's place by more than this, in [m].
         heed_within_m: FIS2 heeds only an obstacle nearer than this, in [m]; None: no such
             bound.
-        clearance_at: As `GuidedGFS`'s: the clearance ``heed_below_plan_m`` reads, in place
-            of the paths' own.
         broadcast: With one, the robots share their FIS2 pushes and each adds the rigid
             part of the team's (`testbed.control.sharing`), not its own push.
         control_dt_s: The control period, in [s] (the broadcast counts steps by it).
@@ -110,7 +108,6 @@ class RigidGFS:
     relocate_m: float = 3.0
     heed_below_plan_m: float | None = None
     heed_within_m: float | None = None
-    clearance_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
     broadcast: PushBroadcast | None = None
     control_dt_s: float = 0.1
     name: str = "gfs-guided"
@@ -119,9 +116,7 @@ class RigidGFS:
 
     @classmethod
     def steered(cls, gfs: GFSController, paths: Sequence[RobotPaths], worlds: Sequence[World],
-                guidance: Guidance, link: Link | None = None,
-                clearance_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-                ) -> RigidGFS:
+                guidance: Guidance, link: Link | None = None) -> RigidGFS:
         """The GFS on these paths (one per world), steering as a `Guidance` says; with
         ``share_avoidance``, the pushes go over ``link`` (default: `Link`'s defaults)."""
         offsets = [w.layout.offsets for w in worlds]
@@ -134,8 +129,8 @@ class RigidGFS:
         return cls(gfs, paths, offsets, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
                    heed_below_plan_m=guidance.heed_below_plan_m,
-                   heed_within_m=guidance.heed_within_m, clearance_at=clearance_at,
-                   broadcast=broadcast, control_dt_s=dt)
+                   heed_within_m=guidance.heed_within_m, broadcast=broadcast,
+                   control_dt_s=dt)
 
     @property
     def link_record(self):  # noqa: ANN201 (a callable, or None: the runner asks for it)
@@ -145,10 +140,9 @@ class RigidGFS:
     def __post_init__(self) -> None:
         if len(self.offsets) != len(self.paths):
             raise ValueError(f"{len(self.paths)} paths but {len(self.offsets)} layouts")
-        if (self.heed_below_plan_m is not None and self.clearance_at is None
-                and any(p.clearance is None for p in self.paths)):
+        if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
             raise ValueError("heed_below_plan_m needs the paths' clearance "
-                             "(RobotPaths.with_clearance) or clearance_at")
+                             "(RobotPaths.with_clearance)")
         e_n = len(self.paths)
         n = max((p.points.shape[1] for p in self.paths), default=0)
         m = max((len(p.along) for p in self.paths), default=1)
@@ -274,8 +268,7 @@ class RigidGFS:
                        -MAX_YAW_RATE, MAX_YAW_RATE)
         arm = _rotate(obs.yaw, self._offsets[e])
         to_target = np.hypot(*(self._targets[e] - obs.position).transpose(2, 0, 1))
-        keeps = self.clearance_at or (lambda e, p: path_keeps(self._clear, e, p))
-        v_o = np.where(heeds(obs, at_end, to_target, lambda: keeps(e, place), self.heed_within_m,
+        v_o = np.where(heeds(obs, at_end, to_target, self._clear, place, self.heed_within_m,
                              self.heed_below_plan_m), v_o, 0.0)  # `GuidedGFS`'s rules
         dir_o = obs.heading - _sign(obs.obstacle_angle) * beta_o
         push = np.stack([v_o * np.cos(dir_o), v_o * np.sin(dir_o)], axis=-1)
