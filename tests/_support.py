@@ -73,13 +73,19 @@ def one_line(capsys: Any, code: int, *fragments: str) -> str:
     return err[0]
 
 
-def plain_clearance(tmap, xy: np.ndarray) -> float:  # noqa: ANN001
-    """The distance from a point to the nearest obstacle cell's rectangle or the map's edge
-    of a traversability map, cell by cell (a reference for `ClearanceField`)."""
+def plain_clearance(tmap, pts: np.ndarray, edge: bool = True) -> np.ndarray:  # noqa: ANN001
+    """Distance of each of (P, 2) points to every obstacle cell's rectangle of a
+    traversability map and (with ``edge``) to the outside of the map, whose edge runs through
+    the outermost cell centres, point by point (the reference for `ClearanceField`)."""
     ny, nx = tmap.traversable.shape
-    best = min(xy[0], xy[1], (nx - 1) * tmap.dx - xy[0], (ny - 1) * tmap.dy - xy[1])
-    for r, c in zip(*np.nonzero(~tmap.traversable), strict=True):
-        gx = max(abs(xy[0] - c * tmap.dx) - tmap.dx / 2, 0.0)
-        gy = max(abs(xy[1] - r * tmap.dy) - tmap.dy / 2, 0.0)
-        best = min(best, float(np.hypot(gx, gy)))
-    return best
+    dx, dy = tmap.dx, tmap.dy
+    rows, cols = np.nonzero(~tmap.traversable)
+    cx, cy = cols * dx, rows * dy
+    out = []
+    for x, y in np.asarray(pts, dtype=float).reshape(-1, 2):
+        ex = np.maximum(np.abs(x - cx) - dx / 2, 0.0)
+        ey = np.maximum(np.abs(y - cy) - dy / 2, 0.0)
+        d_obs = np.hypot(ex, ey).min() if len(cx) else np.inf
+        d_edge = max(min(x, (nx - 1) * dx - x, y, (ny - 1) * dy - y), 0.0) if edge else np.inf
+        out.append(min(d_obs, d_edge))
+    return np.array(out)

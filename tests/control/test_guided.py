@@ -139,7 +139,7 @@ def test_a_paths_clearance_is_the_sensed_distance_and_without_a_plan_infinite(
     pts = np.stack([np.column_stack([x, np.full(6, 12.2)]),
                     np.column_stack([x, np.full(6, 29.0)])], axis=1)
     got = heeding(RobotPaths.of(pts), world, planned=True).clearance
-    want = [[plain_clearance(world.tmap, p) for p in row] for row in pts]
+    want = plain_clearance(world.tmap, pts).reshape(pts.shape[:2])
     np.testing.assert_allclose(got, want, atol=1e-9)
     assert len(np.unique(np.round(got, 6))) > 4
     assert np.isinf(heeding(RobotPaths.of(pts), world, planned=False).clearance).all()

@@ -8,27 +8,11 @@ import pytest
 from testbed.terrain.clearance import ClearanceField, boundary_cells
 from testbed.terrain.traversability import TraversabilityMap
 
+from _support import plain_clearance
+
 
 def _tmap(trav: np.ndarray, dx: float = 0.5, dy: float = 0.5) -> TraversabilityMap:
     return TraversabilityMap(np.zeros(trav.shape), trav, dx, dy, 3.0, 2)
-
-
-def _brute(trav: np.ndarray, dx: float, dy: float, pts: np.ndarray, edge: bool = True
-           ) -> np.ndarray:
-    """Distance of each point to every obstacle rectangle and (with ``edge``) to the outside
-    of the map, whose edge runs through the outermost cell centres."""
-    ny, nx = trav.shape
-    rows, cols = np.nonzero(~trav)
-    cx, cy = cols * dx, rows * dy
-    out = []
-    for x, y in pts:
-        ex = np.maximum(np.abs(x - cx) - dx / 2, 0.0)
-        ey = np.maximum(np.abs(y - cy) - dy / 2, 0.0)
-        d_obs = np.hypot(ex, ey).min() if len(cx) else np.inf
-        x0, x1, y0, y1 = 0.0, (nx - 1) * dx, 0.0, (ny - 1) * dy
-        d_edge = max(min(x - x0, x1 - x, y - y0, y1 - y), 0.0) if edge else np.inf
-        out.append(min(d_obs, d_edge))
-    return np.array(out)
 
 
 @pytest.mark.parametrize(("dx", "dy", "share"), [(0.5, 0.5, 0.1), (1.0, 0.4, 0.25),
@@ -43,10 +27,10 @@ def test_distances_are_exact(dx: float, dy: float, share: float) -> None:
     ny, nx = trav.shape
     pts = rng.uniform([-dx, -dy], [(nx + 0.5) * dx, (ny + 0.5) * dy], size=(400, 2))
     pos, dist, cells = ClearanceField([tmap]).sense(pts[None])
-    np.testing.assert_allclose(dist[0], _brute(trav, dx, dy, pts), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(dist[0], plain_clearance(tmap, pts), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.hypot(*(pos[0] - pts).T), dist[0], rtol=0, atol=1e-9)
     on_map = (pts >= 0).all(axis=1) & (pts <= [(nx - 1) * dx, (ny - 1) * dy]).all(axis=1)
-    np.testing.assert_allclose(cells[0, on_map], _brute(trav, dx, dy, pts[on_map], edge=False),
+    np.testing.assert_allclose(cells[0, on_map], plain_clearance(tmap, pts[on_map], edge=False),
                                rtol=0, atol=1e-9)
     _, again = ClearanceField([tmap]).query(pts[None])
     np.testing.assert_array_equal(again, dist)
