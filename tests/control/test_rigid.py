@@ -170,6 +170,118 @@ def test_a_new_plan_takes_the_places_and_memory_of_the_old() -> None:
     np.testing.assert_array_equal(new._memory["heading"], old._memory["heading"])
 
 
+def _arc_paths(radius: float) -> tuple[np.ndarray, RobotPaths]:
+    """The object drives 10 m along x, a quarter circle of ``radius`` to the left (its yaw
+    turning with its travel) and 15 m along y, in 0.1 m steps."""
+    ds = 0.1
+    s1 = np.arange(0.0, 10.0, ds)
+    th = np.arange(0.0, np.pi / 2, ds / radius)
+    s3 = np.arange(ds, 15.0, ds)
+    poses = np.vstack([
+        np.column_stack([s1, 0 * s1, 0 * s1]),
+        np.column_stack([10 + radius * np.sin(th), radius * (1 - np.cos(th)), th]),
+        np.column_stack([10 + radius + 0 * s3, radius + s3, np.full_like(s3, np.pi / 2)])])
+    return poses, RobotPaths.of(robot_paths(poses, SQUARE))
+
+
+class _Pursuer:
+    """A stand-in GFS whose FIS1 turns exactly to its target at 1 m/s and whose FIS2 never
+    pushes: the steering's geometry alone."""
+
+    def fis_outputs(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        size = obs.target_angle.size
+        y1 = np.column_stack([np.ones(size), np.abs(obs.target_angle).ravel()])
+        return y1, np.zeros((size, 2))
+
+
+def _way(ctrl: RigidGFS, pose: np.ndarray) -> float:
+    """The direction of the object's travel that the commands at rest at a pose ask for
+    (the turn's parts cancel in the mean of the square's vertices)."""
+    return float(np.arctan2(*ctrl(_obs(pose))[0].mean(axis=0)[::-1]))
+
+
+@pytest.mark.parametrize("tangent", [False, True])
+def test_on_a_curve_the_tangent_aim_heads_along_the_plan_where_the_chord_cuts_inside(
+        tangent: bool) -> None:
+    """On a curve of radius 5 m, the object on its plan: with ``tangent_aim`` it heads along
+    the plan's tangent (to its 0.1 m segments' chord: half their turn of 0.02 rad);
+    without, along the chord to the pose 2 m on (of the outer robots' path: 2 * 5 / 6 m of
+    the centre's), which points that arc / (2 r) = 0.167 rad inside the curve."""
+    poses, paths = _arc_paths(5.0)
+    k = 100 + 40  # 4 m into the curve: the tangent's yaw is 0.8 rad
+    ctrl = RigidGFS(_Pursuer(), [paths], [SQUARE], lookahead_m=2.0, tangent_aim=tangent)
+    inside = _way(ctrl, poses[k]) - poses[k, 2]
+    if tangent:
+        assert abs(inside) < 0.0101
+    else:
+        assert inside == pytest.approx(2.0 * 5.0 / 6.0 / (2 * 5.0), abs=0.01)
+
+
+def test_beside_a_straight_plan_the_tangent_aim_turns_back_at_atan_off_over_reach() -> None:
+    """0.5 m beside a straight plan of 1 m samples, between two of them, the object heads
+    back at atan(0.5 / 2): 2 m along the tangent from its foot, not from a sample."""
+    t = np.arange(0.0, 21.0)
+    paths = RobotPaths.of(robot_paths(np.column_stack([t, 0 * t, 0 * t]), SQUARE))
+    ctrl = RigidGFS(_Pursuer(), [paths], [SQUARE], lookahead_m=2.0, tangent_aim=True)
+    assert _way(ctrl, np.array([5.3, 0.5, 0.0])) == pytest.approx(-np.arctan(0.5 / 2.0))
+
+
+def test_where_the_plan_turns_on_the_spot_the_tangent_aim_takes_the_chord() -> None:
+    """A plan that turns the object where it stands has no tangent there: the aim is the
+    look-ahead pose's, as without ``tangent_aim``."""
+    yaw = np.linspace(0.0, np.pi / 2, 11)
+    t = np.arange(1.0, 11.0)
+    poses = np.vstack([np.column_stack([0 * yaw, 0 * yaw, yaw]),
+                       np.column_stack([0 * t, t, np.full_like(t, np.pi / 2)])])
+    paths = RobotPaths.of(robot_paths(poses, SQUARE))
+    pose = np.array([0.0, 0.0, 0.3])
+    ways = [_way(RigidGFS(_Pursuer(), [paths], [SQUARE], lookahead_m=2.0, tangent_aim=flag),
+                 pose) for flag in (False, True)]
+    assert ways[1] == ways[0]
+
+
+def _drive(ctrl: RigidGFS, poses: np.ndarray, paths: RobotPaths) -> float:
+    """The farthest any robot gets from its own path while the object, moving as the
+    least-squares rigid fit of the commands, follows the plan to its end."""
+    c, yaw, off = poses[0, :2].copy(), poses[0, 2], 0.0
+    points = paths.points
+    for k in range(1200):
+        pos = c + _rotate_square(yaw)
+        obs = _obs(np.array([*c, yaw]), time_s=0.1 * k)
+        v, w, _ = _rigid_fit(pos, ctrl(obs)[0])
+        c, yaw = c + 0.1 * v, yaw + 0.1 * w
+        gaps = np.hypot(*(points - (c + _rotate_square(yaw))[None]).transpose(2, 0, 1))
+        off = max(off, float(gaps.min(axis=0).max()))
+        if np.hypot(*(c - poses[-1, :2])) < 0.1:
+            return off
+    raise AssertionError("the object did not reach its plan's end")
+
+
+def _rotate_square(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return SQUARE @ np.array([[c, s], [-s, c]])
+
+
+def test_the_tangent_aim_keeps_the_team_on_a_curve_that_the_chord_cuts() -> None:
+    """Driven round a 5 m curve with a 2 m look-ahead, no obstacle heeded: the chord's
+    robots cut it by over 0.3 m (pure pursuit's lookahead ** 2 / (2 r) is 0.4 m; this
+    genome's FIS1 turns by more than the angle), the tangent's stay within 0.2 m of their
+    paths, and within half the chord's."""
+    poses, paths = _arc_paths(5.0)
+    offs = [_drive(RigidGFS(_gfs(), [paths], [SQUARE], lookahead_m=2.0, heed_within_m=0.0,
+                            tangent_aim=flag), poses, paths) for flag in (False, True)]
+    chord, tangent = offs
+    assert chord > 0.3
+    assert tangent < min(0.2, chord / 2)
+
+
+def test_guidance_takes_a_tangent_aim_only_with_rigid_steering() -> None:
+    assert Guidance().tangent_aim is False
+    assert Guidance(rigid=True, tangent_aim=True).tangent_aim is True
+    with pytest.raises(ValueError, match="'tangent_aim' needs 'rigid'"):
+        Guidance(tangent_aim=True)
+
+
 @pytest.mark.parametrize("value", ["yes", 1])
 def test_guidance_refuses_a_rigid_that_is_not_true_or_false(value: object) -> None:
     with pytest.raises(ValueError, match="'rigid' must be true or false"):

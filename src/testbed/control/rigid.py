@@ -95,6 +95,9 @@ class RigidGFS:
             robot's own path keeps at the object's place by more than this, in [m].
         heed_within_m: FIS2 heeds only an obstacle nearer than this, in [m]; None: no such
             bound.
+        tangent_aim: The object aims ``lookahead_m`` along the plan's tangent at its foot on
+            the plan (`_tangent_aim`), not at the plan's look-ahead pose, whose chord cuts
+            every curve; the look-ahead pose still sets the yaw.
         broadcast: With one, the robots share their FIS2 pushes and each adds the rigid
             part of the team's (`testbed.control.sharing`), not its own push.
         control_dt_s: The control period, in [s] (the broadcast counts steps by it).
@@ -108,6 +111,7 @@ class RigidGFS:
     relocate_m: float = 3.0
     heed_below_plan_m: float | None = None
     heed_within_m: float | None = None
+    tangent_aim: bool = False
     broadcast: PushBroadcast | None = None
     control_dt_s: float = 0.1
     name: str = "gfs-guided"
@@ -129,7 +133,8 @@ class RigidGFS:
         return cls(gfs, paths, offsets, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
                    heed_below_plan_m=guidance.heed_below_plan_m,
-                   heed_within_m=guidance.heed_within_m, broadcast=broadcast,
+                   heed_within_m=guidance.heed_within_m, tangent_aim=guidance.tangent_aim,
+                   broadcast=broadcast,
                    control_dt_s=dt)
 
     @property
@@ -247,6 +252,8 @@ class RigidGFS:
         at_end = k == self._last[e][:, None]
         look = self._poses[ee, k]  # (R, N, 3)
         vec = look[..., :2] - pose[..., :2]
+        if self.tangent_aim:
+            vec = np.where(at_end[..., None], vec, self._tangent_aim(e, place, pose, reach, vec))
         dist = np.hypot(vec[..., 0], vec[..., 1])
         heading = self._heading(e, pose, obs.time_s, vec)
         angle = relative_angle(heading, vec)
@@ -278,6 +285,34 @@ class RigidGFS:
         out[..., 0] = v_t * np.cos(dir_t) - rate * arm[..., 1] + push[..., 0]
         out[..., 1] = v_t * np.sin(dir_t) + rate * arm[..., 0] + push[..., 1]
         return out
+
+    def _tangent_aim(self, e: np.ndarray, place: np.ndarray, pose: np.ndarray,
+                     reach: float | np.ndarray, chord: np.ndarray) -> np.ndarray:
+        """(R, N, 2) from the object's centre to its aim: ``reach`` along the plan's tangent
+        from the centre's foot on the plan (the nearer of the two segments of the plan's
+        centres that meet at its place), so that on a curve it heads along the plan and
+        beside it back towards it (at the angle ``atan(off / reach)``). Where the nearer
+        segments have no length (the plan turns on the spot), the look-ahead pose's
+        ``chord``."""
+        last = self._last[e][:, None]
+        centres = self._poses[..., :2]
+        ee = e[:, None]
+        best_gap = np.full(place.shape, np.inf)
+        vec = np.zeros(place.shape + (2,))
+        for lo in (np.maximum(place - 1, 0), place):
+            hi = np.minimum(lo + 1, last)
+            a, b = centres[ee, lo], centres[ee, hi]
+            seg = b - a
+            length = np.hypot(seg[..., 0], seg[..., 1])
+            unit = seg / np.where(length > 1e-9, length, 1.0)[..., None]
+            t = np.clip(((pose[..., :2] - a) * unit).sum(-1), 0.0, length)
+            foot = a + t[..., None] * unit
+            gap = np.hypot(*(pose[..., :2] - foot).transpose(2, 0, 1))
+            take = (length > 1e-9) & (gap < best_gap)
+            aim = foot + np.asarray(reach)[..., None] * unit - pose[..., :2]
+            vec = np.where(take[..., None], aim, vec)
+            best_gap = np.where(take, gap, best_gap)
+        return np.where(np.isfinite(best_gap)[..., None], vec, chord)
 
     def _shared(self, e: np.ndarray, obs: Observation, push: np.ndarray) -> np.ndarray:
         """(R, N, 2) each robot's part of the team's pushes: it sends its own, and drives its

@@ -59,6 +59,11 @@ class Guidance:
             steering the object to its look-ahead pose on the plan, FIS2 each robot's own
             obstacle (`testbed.control.rigid`); False (the default): every robot steers its
             FIS1 to its own look-ahead point (`testbed.control.guided`).
+        tangent_aim: With ``rigid``, the object aims ``lookahead_m`` along its plan's
+            tangent at its foot on the plan (the nearest point), so that it keeps to a curve
+            and comes back to its path from beside it; False (the default): at the plan's
+            pose ``lookahead_m`` on, whose chord cuts a curve of radius r by about
+            ``lookahead_m ** 2 / (2 r)``.
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
         tilt_margin_deg: The plan keeps the object's static tilt below the scenario's
@@ -81,6 +86,7 @@ class Guidance:
     lookahead_on_plan: bool = False
     rigid: bool = False
     share_avoidance: bool = False
+    tangent_aim: bool = False
     spacing_m: float = 1.0
     headings: int = 32
     tilt_margin_deg: float | None = 0.5
@@ -88,7 +94,8 @@ class Guidance:
     tilt_on_feet: bool = False
 
     def __post_init__(self) -> None:
-        flags = ("lookahead_on_plan", "rigid", "share_avoidance", "tilt_on_feet")  # yes or no
+        flags = ("lookahead_on_plan", "rigid", "share_avoidance", "tangent_aim",
+                 "tilt_on_feet")  # yes or no
         for flag in flags:
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"guidance {flag!r} must be true or false, got "
@@ -104,8 +111,9 @@ class Guidance:
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "
                                  f"{getattr(self, f.name)!r}")
-        if self.share_avoidance and not self.rigid:
-            raise ValueError("guidance 'share_avoidance' needs 'rigid': true")
+        for flag in ("share_avoidance", "tangent_aim"):
+            if getattr(self, flag) and not self.rigid:
+                raise ValueError(f"guidance {flag!r} needs 'rigid': true")
         if not float(self.headings).is_integer() or self.headings < 4:
             raise ValueError(f"guidance 'headings' must be an integer >= 4, got "
                              f"{self.headings!r}")
