@@ -217,13 +217,28 @@ def test_on_a_curve_the_tangent_aim_heads_along_the_plan_where_the_chord_cuts_in
         assert inside == pytest.approx(2.0 * 5.0 / 6.0 / (2 * 5.0), abs=0.01)
 
 
-def test_beside_a_straight_plan_the_tangent_aim_turns_back_at_atan_off_over_reach() -> None:
-    """0.5 m beside a straight plan of 1 m samples, between two of them, the object heads
-    back at atan(0.5 / 2): 2 m along the tangent from its foot, not from a sample."""
+@pytest.mark.parametrize("x", [5.3, 5.7])
+def test_beside_a_straight_plan_the_tangent_aim_turns_back_at_atan_off_over_reach(
+        x: float) -> None:
+    """0.5 m beside a straight plan of 1 m samples, between two of them (past the nearest
+    one or short of it), the object heads back at atan(0.5 / 2): 2 m along the tangent
+    from its foot, not from a sample."""
     t = np.arange(0.0, 21.0)
     paths = RobotPaths.of(robot_paths(np.column_stack([t, 0 * t, 0 * t]), SQUARE))
     ctrl = RigidGFS(_Pursuer(), [paths], [SQUARE], lookahead_m=2.0, tangent_aim=True)
-    assert _way(ctrl, np.array([5.3, 0.5, 0.0])) == pytest.approx(-np.arctan(0.5 / 2.0))
+    assert _way(ctrl, np.array([x, 0.5, 0.0])) == pytest.approx(-np.arctan(0.5 / 2.0))
+
+
+def test_on_the_way_in_the_tangent_aim_heads_straight_for_the_goal() -> None:
+    """Within the look-ahead of its plan's end and beside it, the object heads straight at
+    the goal with or without ``tangent_aim``, not along the plan's tangent."""
+    t = np.arange(0.0, 21.0)
+    paths = RobotPaths.of(robot_paths(np.column_stack([t, 0 * t, 0 * t]), SQUARE))
+    pose = np.array([19.0, 0.5, 0.0])
+    ways = [_way(RigidGFS(_Pursuer(), [paths], [SQUARE], lookahead_m=2.0, tangent_aim=flag),
+                 pose) for flag in (False, True)]
+    assert ways[1] == pytest.approx(ways[0])
+    assert ways[1] == pytest.approx(-np.arctan(0.5 / 1.0))
 
 
 def test_where_the_plan_turns_on_the_spot_the_tangent_aim_takes_the_chord() -> None:
@@ -293,12 +308,15 @@ def test_guidance_refuses_a_negative_heed_within() -> None:
         Guidance(heed_within_m=-1.0)
 
 
+@pytest.mark.parametrize("tangent", [False, True])
 def test_rigid_steering_takes_the_team_through_a_gap_and_turns_it_to_its_goal(
-        gap_world) -> None:  # noqa: ANN001
+        gap_world, tangent: bool) -> None:  # noqa: ANN001
     """A wall with a gap off the straight line, the target turned a quarter: the rigid
-    steering gets every robot to its target without a collision, on the plan."""
+    steering, as a guidance asks for it (aiming on the chord or the tangent), gets every
+    robot to its target without a collision, on the plan."""
     world, plan = gap_world([[24, 7], [24, 9], [26, 9], [26, 7]])
-    ctrl = RigidGFS(_gfs(), [RobotPaths.of(plan.robot_paths)], [world.layout.offsets],
-                    heed_within_m=1.5)
+    guidance = Guidance(rigid=True, heed_within_m=1.5, tangent_aim=tangent)
+    ctrl = RigidGFS.steered(_gfs(), [RobotPaths.of(plan.robot_paths)], [world], guidance)
+    assert ctrl.tangent_aim is tangent
     m = episode_metrics(run_episode(world, ctrl, "kinematic"), world)
     assert m.success and m.min_obstacle_distance_m > 1.0, m.reason
