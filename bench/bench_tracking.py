@@ -5,9 +5,11 @@ Run: ``python bench/bench_tracking.py [--controller FILE] [--radii 3 5 8 12 50]`
 A plan on open ground: 10 m straight, a quarter circle of each radius, 15 m straight, the
 2 m box's yaw turning with its travel. The rigid steering (`testbed.control.rigid`) of a
 controller file's genome and look-ahead drives it with no obstacle heeded; the box moves as
-the least-squares rigid motion of its robots' commands (as welded robots do), 0.1 s a step.
+the least-squares rigid motion of its robots' commands (the kinematic model's
+`rigid_body_velocity`), 0.1 s a step.
 Printed for each radius, aiming at the chord to the look-ahead pose and along the plan's
-tangent (``tangent_aim``): the farthest any robot gets from its own path, the 90th
+tangent (``tangent_aim``): the farthest any robot gets from its own path
+(`RobotPaths.off_path`), the 90th
 percentile over the steps of the farthest robot's distance, and the time to the end. Pure
 pursuit's chord cuts a curve of radius r by about lookahead ** 2 / (2 r).
 """
@@ -23,6 +25,7 @@ from testbed.control.guided import RobotPaths
 from testbed.control.rigid import RigidGFS
 from testbed.control.sensing import Observation
 from testbed.planning.local import robot_paths
+from testbed.sim.physics.kinematic import rigid_body_velocity
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 DT_S = 0.1
@@ -51,25 +54,22 @@ def _observe(pos: np.ndarray, vel: np.ndarray, yaw: float, time_s: float) -> Obs
                        yaw=np.full((1, n), yaw))
 
 
-def drive(ctrl: RigidGFS, poses: np.ndarray, max_steps: int = 2000) -> tuple[float, float, float]:
-    """(largest, p90 of the farthest robot's distance from its own path [m], time [s])."""
-    paths = robot_paths(poses, SQUARE)
+def drive(ctrl: RigidGFS, poses: np.ndarray, paths: RobotPaths,
+          max_steps: int = 2000) -> tuple[float, float, float]:
+    """(largest, p90 of the farthest robot's distance from its own path [m], time [s]): the
+    box moving as the kinematic model moves it (`rigid_body_velocity`, Euler steps)."""
     centre, yaw = poses[0, :2].copy(), float(poses[0, 2])
     vel = np.zeros_like(SQUARE)
     worst = []
     for k in range(max_steps):
-        c, s = np.cos(yaw), np.sin(yaw)
-        pos = centre + SQUARE @ np.array([[c, s], [-s, c]])
+        pos = robot_paths(np.array([[*centre, yaw]]), SQUARE)[0]
         cmd = ctrl(_observe(pos, vel, yaw, k * DT_S))[0]
-        arm = pos - pos.mean(axis=0)
-        a = np.zeros((2 * len(arm), 3))
-        a[0::2, 0], a[1::2, 1], a[0::2, 2], a[1::2, 2] = 1.0, 1.0, -arm[:, 1], arm[:, 0]
-        x = np.linalg.lstsq(a, cmd.ravel(), rcond=None)[0]
-        vel = (a @ x).reshape(-1, 2)
-        centre, yaw = pos.mean(axis=0) + DT_S * x[:2], yaw + DT_S * x[2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        pos = centre + SQUARE @ np.array([[c, s], [-s, c]])
-        worst.append(np.hypot(*(paths - pos[None]).transpose(2, 0, 1)).min(axis=0).max())
+        arm = pos - centre
+        v, w = rigid_body_velocity(arm[None], cmd[None])
+        vel = v + w[:, None] * np.stack([-arm[:, 1], arm[:, 0]], axis=-1)
+        centre, yaw = centre + DT_S * v[0], yaw + DT_S * float(w[0])
+        moved = robot_paths(np.array([[*centre, yaw]]), SQUARE)
+        worst.append(float(paths.off_path(moved).max()))
         if np.hypot(*(centre - poses[-1, :2])) < 0.1:
             break
     w = np.array(worst)
@@ -93,7 +93,7 @@ def main() -> None:
         for tangent in (False, True):
             steer = RigidGFS(ctrl.gfs, [paths], [SQUARE], lookahead_m=look, heed_within_m=0.0,
                              tangent_aim=tangent)
-            cells.append("{:.3f} / {:.3f}, {:.1f}".format(*drive(steer, poses)))
+            cells.append("{:.3f} / {:.3f}, {:.1f}".format(*drive(steer, poses, paths)))
         print(f"| {r:g} | {cells[0]} | {cells[1]} | {look ** 2 / (2 * r):.3f} |")
 
 

@@ -15,6 +15,7 @@ from testbed.episodes.runner import run_episode
 from testbed.planning.guide import Guidance
 from testbed.planning.local import robot_paths
 from testbed.sim.internal import internal_force
+from testbed.sim.physics.kinematic import rigid_body_velocity
 
 SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # a 2 m box
 
@@ -257,24 +258,16 @@ def test_where_the_plan_turns_on_the_spot_the_tangent_aim_takes_the_chord() -> N
 
 def _drive(ctrl: RigidGFS, poses: np.ndarray, paths: RobotPaths) -> float:
     """The farthest any robot gets from its own path while the object, moving as the
-    least-squares rigid fit of the commands, follows the plan to its end."""
+    kinematic model moves it (`rigid_body_velocity`), follows the plan to its end."""
     c, yaw, off = poses[0, :2].copy(), poses[0, 2], 0.0
-    points = paths.points
     for k in range(1200):
-        pos = c + _rotate_square(yaw)
-        obs = _obs(np.array([*c, yaw]), time_s=0.1 * k)
-        v, w, _ = _rigid_fit(pos, ctrl(obs)[0])
-        c, yaw = c + 0.1 * v, yaw + 0.1 * w
-        gaps = np.hypot(*(points - (c + _rotate_square(yaw))[None]).transpose(2, 0, 1))
-        off = max(off, float(gaps.min(axis=0).max()))
+        arm = robot_paths(np.array([[*c, yaw]]), SQUARE) - c
+        v, w = rigid_body_velocity(arm, ctrl(_obs(np.array([*c, yaw]), time_s=0.1 * k)))
+        c, yaw = c + 0.1 * v[0], yaw + 0.1 * w[0]
+        off = max(off, float(paths.off_path(robot_paths(np.array([[*c, yaw]]), SQUARE)).max()))
         if np.hypot(*(c - poses[-1, :2])) < 0.1:
             return off
     raise AssertionError("the object did not reach its plan's end")
-
-
-def _rotate_square(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return SQUARE @ np.array([[c, s], [-s, c]])
 
 
 def test_the_tangent_aim_keeps_the_team_on_a_curve_that_the_chord_cuts() -> None:
