@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from testbed.control.barrier import filter_motion
 from testbed.control.gfs import GFSController, _sign
 from testbed.control.guided import _WINDOW_M, RobotPaths, heeds
 from testbed.control.knowledge import Link
@@ -100,6 +101,13 @@ class RigidGFS:
             every curve; the look-ahead pose still sets the yaw.
         broadcast: With one, the robots share their FIS2 pushes and each adds the rigid
             part of the team's (`testbed.control.sharing`), not its own push.
+        barrier_rate: With a rate > 0 [1/s] (and a broadcast carrying the obstacle bounds),
+            the robots also share their obstacles' bearings and room, and each drives its
+            vertex of the rigid motion nearest its own that closes on no robot's obstacle
+            faster than this rate times its room (`testbed.control.barrier`); 0: no filter.
+        barrier_margin_m: A robot's room is its obstacle distance less the collision
+            threshold and this, in [m].
+        thresholds: Each episode's collision threshold, in [m] (the barrier's).
         control_dt_s: The control period, in [s] (the broadcast counts steps by it).
     """
 
@@ -113,6 +121,9 @@ class RigidGFS:
     heed_within_m: float | None = None
     tangent_aim: bool = False
     broadcast: PushBroadcast | None = None
+    barrier_rate: float = 0.0
+    barrier_margin_m: float = 0.05
+    thresholds: Sequence[float] = ()
     control_dt_s: float = 0.1
     name: str = "gfs-guided"
     _place: np.ndarray = field(init=False, repr=False)  # (E, N) each robot's sample index
@@ -128,13 +139,17 @@ class RigidGFS:
         if guidance.share_avoidance:
             broadcast = PushBroadcast([link or Link()] * len(worlds),
                                       [w.scenario.name for w in worlds],
-                                      max((len(o) for o in offsets), default=0))
+                                      max((len(o) for o in offsets), default=0),
+                                      "FIS2 pushes and obstacle bounds"
+                                      if guidance.barrier_rate > 0 else "FIS2 pushes")
         dt = worlds[0].scenario.simulation.control_dt_s if worlds else 0.1
         return cls(gfs, paths, offsets, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
                    heed_below_plan_m=guidance.heed_below_plan_m,
                    heed_within_m=guidance.heed_within_m, tangent_aim=guidance.tangent_aim,
-                   broadcast=broadcast,
+                   broadcast=broadcast, barrier_rate=guidance.barrier_rate,
+                   barrier_margin_m=guidance.barrier_margin_m,
+                   thresholds=[w.scenario.limits.collision_threshold_m for w in worlds],
                    control_dt_s=dt)
 
     @property
@@ -148,6 +163,10 @@ class RigidGFS:
         if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
             raise ValueError("heed_below_plan_m needs the paths' clearance "
                              "(RobotPaths.with_clearance)")
+        if self.barrier_rate > 0 and (self.broadcast is None or self.broadcast.latest.shape[-1]
+                                      < 5 or len(self.thresholds) != len(self.paths)):
+            raise ValueError("a barrier needs a broadcast of the obstacle bounds and each "
+                             "episode's collision threshold")
         e_n = len(self.paths)
         n = max((p.points.shape[1] for p in self.paths), default=0)
         m = max((len(p.along) for p in self.paths), default=1)
@@ -279,6 +298,9 @@ class RigidGFS:
                              self.heed_below_plan_m), v_o, 0.0)  # `GuidedGFS`'s rules
         dir_o = obs.heading - _sign(obs.obstacle_angle) * beta_o
         push = np.stack([v_o * np.cos(dir_o), v_o * np.sin(dir_o)], axis=-1)
+        if self.barrier_rate > 0:
+            v = np.stack([v_t * np.cos(dir_t), v_t * np.sin(dir_t)], axis=-1)
+            return self._barred(e, obs, push, v, rate)
         if self.broadcast is not None:
             push = self._shared(e, obs, push)
         out = np.empty((b, n, 2))
@@ -325,6 +347,29 @@ class RigidGFS:
         arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])
         part = rigid_part(np.repeat(delivered[:, None], n, axis=1), arms)  # (R, N_j, N_i, 2)
         return part[:, np.arange(n), np.arange(n)]
+
+    def _barred(self, e: np.ndarray, obs: Observation, push: np.ndarray, v: np.ndarray,
+                rate: np.ndarray) -> np.ndarray:
+        """(R, N, 2) each robot's command with the barrier: it sends its push and its
+        obstacle's bound, and drives its own point's value of the rigid motion nearest its
+        own (the object's velocity ``v``, (R, N, 2), and turn ``rate``, (R, N)) plus the
+        rigid part of the latest delivered pushes that keeps every delivered bound."""
+        steps = np.rint(obs.time_s / self.control_dt_s).astype(np.int64)
+        d = obs.obstacle_distance
+        bearing = obs.obstacle - obs.position
+        known = np.isfinite(d) & (d > 0)
+        bearing = np.where(known[..., None], bearing / np.where(known, d, 1.0)[..., None], 0.0)
+        room = d - np.asarray(self.thresholds, dtype=float)[e][:, None] - self.barrier_margin_m
+        message = np.concatenate([push, bearing, room[..., None]], axis=-1)
+        delivered = self.broadcast.step(e, steps, message)  # (R, N, 5), every robot alike
+        n = push.shape[1]
+        arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])  # (R, N_j, N_i, 2)
+        every = np.repeat(delivered[:, None], n, axis=1)  # (R, N_j, N_i, 5)
+        turn = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)
+        wanted = v[:, :, None, :] + rate[..., None, None] * turn + rigid_part(every[..., :2],
+                                                                              arms)
+        kept = filter_motion(wanted, arms, every[..., 2:4], every[..., 4], self.barrier_rate)
+        return kept[:, np.arange(n), np.arange(n)]
 
     def _heading(self, e: np.ndarray, pose: np.ndarray, time_s: np.ndarray,
                  vec: np.ndarray) -> np.ndarray:

@@ -12,7 +12,8 @@ k + ``delay_steps``, a lost one is sent again the next step (so it arrives later
 robot at once). Every robot uses the newest delivered push of every robot (by the step it
 was sent: a resent older one that arrives later does not replace it), its own included (held
 back until its message is delivered), so all use the same pushes; each works out the others'
-places from its own pose estimate and the team's layout.
+places from its own pose estimate and the team's layout. With a barrier
+(`testbed.control.barrier`) each message also carries the robot's bound on its obstacle.
 """
 
 from __future__ import annotations
@@ -31,23 +32,30 @@ class PushBroadcast:
         links: Each episode's link.
         names: Each episode's scenario name (it seeds the losses with the link's seed).
         n: Robots per team.
+        carries: What each message holds: "FIS2 pushes" (2 numbers), or "FIS2 pushes and
+            obstacle bounds" (5: the push, the unit vector to the robot's obstacle and the
+            room it has to close on it, `testbed.control.barrier`).
     """
 
-    def __init__(self, links: Sequence[Link], names: Sequence[str], n: int) -> None:
+    WIDTHS = {"FIS2 pushes": 2, "FIS2 pushes and obstacle bounds": 5}
+
+    def __init__(self, links: Sequence[Link], names: Sequence[str], n: int,
+                 carries: str = "FIS2 pushes") -> None:
         self.links = list(links)
         self._rng = [np.random.default_rng([int(link.seed), *name.encode(), 2])
                      for link, name in zip(self.links, names, strict=True)]
         # per episode: (due step, sent step, robot, push)
         self._pending: list[list[tuple[int, int, int, np.ndarray]]] = [[] for _ in self.links]
-        self.latest = np.zeros((len(self.links), n, 2))  # the newest delivered pushes
+        self.carries = carries
+        self.latest = np.zeros((len(self.links), n, self.WIDTHS[carries]))  # newest delivered
         self.sent = np.full((len(self.links), n), -1, dtype=np.int64)  # ... sent at these steps
         self.messages = np.zeros(len(self.links), dtype=np.int64)
         self.resends = np.zeros(len(self.links), dtype=np.int64)
 
     def step(self, episodes: np.ndarray, steps: np.ndarray, pushes: np.ndarray) -> np.ndarray:
-        """Control step ``steps[r]`` of episode ``episodes[r]``: every robot sends its push
-        ((R, N, 2)); the messages due arrive. Returns (R, N, 2) the newest delivered push of
-        every robot (0 before its first arrives)."""
+        """Control step ``steps[r]`` of episode ``episodes[r]``: every robot sends its message
+        ((R, N, width)); the messages due arrive. Returns (R, N, width) the newest delivered
+        message of every robot (0 before its first arrives)."""
         for row, (e, k) in enumerate(zip(episodes.tolist(), steps.tolist(), strict=True)):
             link, pending = self.links[e], self._pending[e]
             for i, push in enumerate(pushes[row]):
@@ -66,5 +74,5 @@ class PushBroadcast:
 
     def record(self, e: int) -> dict:
         """What episode e's broadcast carried (for metrics.json)."""
-        return {**self.links[e].to_dict(), "carries": "FIS2 pushes",
+        return {**self.links[e].to_dict(), "carries": self.carries,
                 "messages": int(self.messages[e]), "resends": int(self.resends[e])}

@@ -64,6 +64,13 @@ class Guidance:
             and comes back to its path from beside it; False (the default): at the plan's
             pose ``lookahead_m`` on, whose chord cuts a curve of radius r by about
             ``lookahead_m ** 2 / (2 r)``.
+        barrier_rate: With ``share_avoidance`` and a rate > 0 [1/s], the robots also share
+            their obstacles' bearings and room (the obstacle distance less the collision
+            threshold and ``barrier_margin_m``), and the team's rigid motion closes on no
+            robot's obstacle faster than this rate times its room (a control barrier
+            function, `testbed.control.barrier`); 0 (the default): no such filter.
+        barrier_margin_m: The room the barrier leaves a robot short of the collision
+            threshold, in [m].
         spacing_m: The planner's lattice spacing, in [m].
         headings: The planner's yaws over a whole turn.
         tilt_margin_deg: The plan keeps the object's static tilt below the scenario's
@@ -87,6 +94,8 @@ class Guidance:
     rigid: bool = False
     share_avoidance: bool = False
     tangent_aim: bool = False
+    barrier_rate: float = 0.0
+    barrier_margin_m: float = 0.05
     spacing_m: float = 1.0
     headings: int = 32
     tilt_margin_deg: float | None = 0.5
@@ -106,7 +115,8 @@ class Guidance:
                 continue
             value = finite_number(getattr(self, f.name))
             zero = f.name in ("margin_m", "margin_weight", "lookahead_clearance_m",
-                              "heed_below_plan_m", "heed_within_m", "tilt_weight")
+                              "heed_below_plan_m", "heed_within_m", "tilt_weight",
+                              "barrier_rate", "barrier_margin_m")
             if value is None or value < 0 or (not zero and value <= 0):
                 raise ValueError(f"guidance {f.name!r} must be a finite number "
                                  f"{'>= 0' if zero else '> 0'}, got "
@@ -114,6 +124,8 @@ class Guidance:
         for flag in ("share_avoidance", "tangent_aim"):
             if getattr(self, flag) and not self.rigid:
                 raise ValueError(f"guidance {flag!r} needs 'rigid': true")
+        if self.barrier_rate > 0 and not self.share_avoidance:
+            raise ValueError("guidance 'barrier_rate' needs 'share_avoidance': true")
         if not float(self.headings).is_integer() or self.headings < 4:
             raise ValueError(f"guidance 'headings' must be an integer >= 4, got "
                              f"{self.headings!r}")

@@ -38,7 +38,8 @@ RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": Tru
                              "rigid": True, "share_avoidance": True}
 # the settings that only steer the robots; the others shape the plan itself
 STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "heed_within_m",
-            "lookahead_on_plan", "rigid", "share_avoidance", "tangent_aim")
+            "lookahead_on_plan", "rigid", "share_avoidance", "tangent_aim", "barrier_rate",
+            "barrier_margin_m")
 # yes-or-no settings: NAME=true|false (or 1|0); every one of Guidance's, so a new flag parses
 _FLAGS = tuple(f.name for f in fields(Guidance) if isinstance(f.default, bool))
 # settings that NAME=none switches off
