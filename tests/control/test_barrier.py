@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -169,6 +171,54 @@ def test_another_robots_bound_reaches_a_robots_command_only_by_its_message() -> 
     (a0, a1), (b0, b1) = run(obs), run(near)
     np.testing.assert_array_equal(a0[0, 0], b0[0, 0])
     assert a1[0, 0, 0] > 0.1 and abs(b1[0, 0, 0]) < 1e-9  # it drove at +x; now it cannot
+
+
+def test_each_robot_sends_its_push_its_obstacles_bearing_and_its_room() -> None:
+    """Robot 1's obstacle 1.3 m off along -y, the threshold 0.8 m, the margin 0.1 m: its
+    message carries the bearing (0, -1) and the room 0.4 m; robots that sense nothing send
+    no bearing."""
+    _, paths = _turning_paths()
+    obs = _obs(np.array([4.0, 0.0, 0.0]))
+    seen = obs.position.copy()
+    seen[0, 1, 1] -= 1.3
+    near = Observation(**{**obs.__dict__, "obstacle": seen,
+                          "obstacle_distance": np.array([[50, 1.3, 50, 50]])})
+    cast = PushBroadcast([Link()], ["a"], 4, BOUNDS)
+    ctrl = RigidGFS(_gfs(), [paths], [SQUARE], broadcast=cast, barrier_rate=1.0,
+                    barrier_margin_m=0.1, thresholds=[0.8], heed_within_m=0.0)
+    ctrl(near)
+    ctrl(Observation(**{**near.__dict__, "time_s": np.full(1, 0.1)}))
+    np.testing.assert_allclose(cast.latest[0, 1], [0.0, 0.0, 0.0, -1.0, 0.4], atol=1e-12)
+    np.testing.assert_array_equal(cast.latest[0, [0, 2, 3], 2:4], 0.0)
+    assert cast.record(0)["carries"] == BOUNDS
+
+
+def test_far_from_every_obstacle_the_team_drives_as_without_the_barrier() -> None:
+    """Turning on its plan with every obstacle 50 m off: the barrier's commands are those of
+    shared pushes alone, turn included, to 1e-12."""
+    _, paths = _turning_paths()
+    got = []
+    for rate, carries in ((0.0, "FIS2 pushes"), (1.0, BOUNDS)):
+        ctrl = RigidGFS(_gfs(), [paths], [SQUARE], broadcast=PushBroadcast(
+            [Link()], ["a"], 4, carries), barrier_rate=rate, thresholds=[1.0])
+        obs = _obs(np.array([14.0, 0.3, 0.5]))
+        ahead = obs.position + np.array([50.0, 0.0])
+        obs = Observation(**{**obs.__dict__, "obstacle": ahead})
+        got.append([ctrl(Observation(**{**obs.__dict__, "time_s": np.full(1, t)}))
+                    for t in (0.0, 0.1)])
+    assert abs(_rigid_fit(_obs(np.array([14.0, 0.3, 0.5])).position[0], got[0][1][0])[1]) > 0.05
+    np.testing.assert_allclose(got[1], got[0], atol=1e-12)
+
+
+def test_steered_takes_each_worlds_threshold_and_sends_the_bounds() -> None:
+    world = SimpleNamespace(layout=SimpleNamespace(offsets=SQUARE), scenario=SimpleNamespace(
+        name="a", simulation=SimpleNamespace(control_dt_s=0.1),
+        limits=SimpleNamespace(collision_threshold_m=0.7)))
+    guidance = Guidance(rigid=True, share_avoidance=True, barrier_rate=2.0,
+                        barrier_margin_m=0.02)
+    ctrl = RigidGFS.steered(_gfs(), [_turning_paths()[1]], [world], guidance)
+    assert list(ctrl.thresholds) == [0.7] and ctrl.barrier_rate == 2.0
+    assert ctrl.barrier_margin_m == 0.02 and ctrl.broadcast.carries == BOUNDS
 
 
 def test_guidance_takes_a_barrier_only_with_shared_avoidance() -> None:
