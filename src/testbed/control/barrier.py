@@ -30,14 +30,15 @@ def project(y: np.ndarray, g: np.ndarray, b: np.ndarray, active: np.ndarray) -> 
     bounds ``g`` and (Q, K) ``b >= 0`` (only those ``active``, (Q, K)): each is the projection
     of y on the equalities of some independent set of up to three bounds, so the nearest of
     those projections that keeps every bound is the answer (0 keeps every bound)."""
-    q, k = b.shape
+    k = b.shape[1]
     b = np.where(active, b, np.inf)
 
     def keeps(x: np.ndarray) -> np.ndarray:
         return ((g @ x[..., None])[..., 0] <= b + _TOL * (1.0 + np.abs(b))).all(axis=-1)
 
-    best = np.where(keeps(y)[:, None], y, 0.0)
-    gap = np.where(keeps(y), 0.0, (y * y).sum(axis=-1))
+    inside = keeps(y)
+    best = np.where(inside[:, None], y, 0.0)
+    gap = np.where(inside, 0.0, (y * y).sum(axis=-1))
     for size in range(1, min(k, 3) + 1):
         for s in combinations(range(k), size):
             gs, bs = g[:, s], b[:, s]

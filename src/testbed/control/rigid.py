@@ -41,7 +41,7 @@ from testbed.control.gfs import GFSController, _sign
 from testbed.control.guided import _WINDOW_M, RobotPaths, heeds
 from testbed.control.knowledge import Link
 from testbed.control.sensing import HEADING_MIN_SPEED, Observation, relative_angle, wrap_angle
-from testbed.control.sharing import PushBroadcast
+from testbed.control.sharing import BOUNDS, PUSHES, PushBroadcast
 from testbed.planning.guide import Guidance
 from testbed.sim.internal import rigid_part
 
@@ -140,8 +140,7 @@ class RigidGFS:
             broadcast = PushBroadcast([link or Link()] * len(worlds),
                                       [w.scenario.name for w in worlds],
                                       max((len(o) for o in offsets), default=0),
-                                      "FIS2 pushes and obstacle bounds"
-                                      if guidance.barrier_rate > 0 else "FIS2 pushes")
+                                      BOUNDS if guidance.barrier_rate > 0 else PUSHES)
         dt = worlds[0].scenario.simulation.control_dt_s if worlds else 0.1
         return cls(gfs, paths, offsets, lookahead_m=guidance.lookahead_m,
                    lookahead_clearance_m=guidance.lookahead_clearance_m,
@@ -163,8 +162,8 @@ class RigidGFS:
         if self.heed_below_plan_m is not None and any(p.clearance is None for p in self.paths):
             raise ValueError("heed_below_plan_m needs the paths' clearance "
                              "(RobotPaths.with_clearance)")
-        if self.barrier_rate > 0 and (self.broadcast is None or self.broadcast.latest.shape[-1]
-                                      < 5 or len(self.thresholds) != len(self.paths)):
+        if self.barrier_rate > 0 and (self.broadcast is None or self.broadcast.carries
+                                      != BOUNDS or len(self.thresholds) != len(self.paths)):
             raise ValueError("a barrier needs a broadcast of the obstacle bounds and each "
                              "episode's collision threshold")
         e_n = len(self.paths)
@@ -340,13 +339,21 @@ class RigidGFS:
         """(R, N, 2) each robot's part of the team's pushes: it sends its own, and drives its
         own point's value of the rigid part of the latest delivered pushes, at the robots'
         places as it works them out (its own yaw turning the layout)."""
-        steps = np.rint(obs.time_s / self.control_dt_s).astype(np.int64)
-        delivered = self.broadcast.step(e, steps, push)  # (R, N, 2), every robot alike
+        every, arms = self._send(e, obs, push)
         n = push.shape[1]
-        # robot j's view: every robot's place, (R, N_j, N_i, 2), from its own yaw
-        arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])
-        part = rigid_part(np.repeat(delivered[:, None], n, axis=1), arms)  # (R, N_j, N_i, 2)
+        part = rigid_part(every, arms)  # (R, N_j, N_i, 2)
         return part[:, np.arange(n), np.arange(n)]
+
+    def _send(self, e: np.ndarray, obs: Observation,
+              message: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every robot sends its (R, N, width) message; returns robot j's view of the team:
+        the latest delivered messages, (R, N_j, N_i, width), every robot alike, and every
+        robot's place, (R, N_j, N_i, 2), from its own yaw."""
+        steps = np.rint(obs.time_s / self.control_dt_s).astype(np.int64)
+        delivered = self.broadcast.step(e, steps, message)
+        n = message.shape[1]
+        arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])
+        return np.repeat(delivered[:, None], n, axis=1), arms
 
     def _barred(self, e: np.ndarray, obs: Observation, push: np.ndarray, v: np.ndarray,
                 rate: np.ndarray) -> np.ndarray:
@@ -354,17 +361,14 @@ class RigidGFS:
         obstacle's bound, and drives its own point's value of the rigid motion nearest its
         own (the object's velocity ``v``, (R, N, 2), and turn ``rate``, (R, N)) plus the
         rigid part of the latest delivered pushes that keeps every delivered bound."""
-        steps = np.rint(obs.time_s / self.control_dt_s).astype(np.int64)
         d = obs.obstacle_distance
         bearing = obs.obstacle - obs.position
         known = np.isfinite(d) & (d > 0)
         bearing = np.where(known[..., None], bearing / np.where(known, d, 1.0)[..., None], 0.0)
         room = d - np.asarray(self.thresholds, dtype=float)[e][:, None] - self.barrier_margin_m
         message = np.concatenate([push, bearing, room[..., None]], axis=-1)
-        delivered = self.broadcast.step(e, steps, message)  # (R, N, 5), every robot alike
+        every, arms = self._send(e, obs, message)  # (R, N_j, N_i, 5), (R, N_j, N_i, 2)
         n = push.shape[1]
-        arms = _rotate(obs.yaw[..., None], self._offsets[e][:, None, :, :])  # (R, N_j, N_i, 2)
-        every = np.repeat(delivered[:, None], n, axis=1)  # (R, N_j, N_i, 5)
         turn = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)
         wanted = v[:, :, None, :] + rate[..., None, None] * turn + rigid_part(every[..., :2],
                                                                               arms)

@@ -24,6 +24,9 @@ import numpy as np
 
 from testbed.control.knowledge import Link
 
+PUSHES = "FIS2 pushes"  # what a message carries: a robot's push
+BOUNDS = "FIS2 pushes and obstacle bounds"  # ... and its bound (`testbed.control.barrier`)
+
 
 class PushBroadcast:
     """Every team's broadcast of its robots' pushes, one per episode.
@@ -37,10 +40,10 @@ class PushBroadcast:
             room it has to close on it, `testbed.control.barrier`).
     """
 
-    WIDTHS = {"FIS2 pushes": 2, "FIS2 pushes and obstacle bounds": 5}
+    WIDTHS = {PUSHES: 2, BOUNDS: 5}
 
     def __init__(self, links: Sequence[Link], names: Sequence[str], n: int,
-                 carries: str = "FIS2 pushes") -> None:
+                 carries: str = PUSHES) -> None:
         self.links = list(links)
         self._rng = [np.random.default_rng([int(link.seed), *name.encode(), 2])
                      for link, name in zip(self.links, names, strict=True)]
