@@ -90,6 +90,28 @@ def test_a_rerun_resumes_and_an_interrupted_one_completes(small_run: Path, tmp_p
                       SerialExecutor())
 
 
+class Backwards(SerialExecutor):
+    """Finishes the chunks last first, as a pool may when the first chunk is the longest."""
+
+    def iter_chunks(self, fn, chunks):  # noqa: ANN001, ANN201
+        return reversed(list(super().iter_chunks(fn, chunks)))
+
+
+def test_chunks_that_finish_out_of_order_give_the_same_results(small_run: Path,
+                                                                tmp_path: Path) -> None:
+    run_benchmark(SMALL, tmp_path, Backwards())
+    written = [r["item"] for r in read_rows(tmp_path) if r["controller"] == "map"]
+    assert written == ["seed:9", "seed:7", "seed:8"]  # as they finished: chunks (9), (7, 8)
+    doc = json.loads((tmp_path / "benchmark.json").read_text())
+    whole = json.loads((small_run / "benchmark.json").read_text())
+    assert [m["item"] for m in doc["map_rows"]] == ["seed:7", "seed:8", "seed:9"]
+    assert doc["map_rows"] == [{**m, "plan_wall_s": d["plan_wall_s"]}
+                               for m, d in zip(whole["map_rows"], doc["map_rows"], strict=True)]
+    for name in whole["controllers"]:
+        assert {k: v for k, v in doc["controllers"][name].items() if k != "wall_s"} == {
+            k: v for k, v in whole["controllers"][name].items() if k != "wall_s"}
+
+
 def _r(controller: str, map_: str, success: bool, ratio: float, energy: float,
        reached: bool | None = None) -> dict:
     return {"controller": controller, "map": map_, "success": success,

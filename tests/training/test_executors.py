@@ -5,8 +5,10 @@ from __future__ import annotations
 import functools
 import importlib.util
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from testbed.training.executors import (
     ProcessExecutor,
     RayExecutor,
     SerialExecutor,
+    as_finished,
     make_executor,
 )
 from testbed.training.ga.config import Evaluation, GAConfig, GAResult
@@ -50,6 +53,35 @@ def scaled_sum(chunk: np.ndarray, factor: float) -> list[float]:
 
 def fail(chunk: np.ndarray) -> list[float]:
     raise ZeroDivisionError("boom")
+
+
+def held(chunk: tuple[int, str]) -> int:
+    """Chunk 0 waits for the last chunk's flag file (30 s at most), which the last one writes:
+    it ends only if the other chunks run while it is held."""
+    index, flag = chunk
+    if index == 0:
+        deadline = time.monotonic() + 30.0
+        while not Path(flag).exists():
+            if time.monotonic() > deadline:
+                raise TimeoutError("the held chunk waited for the others in vain")
+            time.sleep(0.01)
+    if index == 3:
+        Path(flag).touch()
+    return 10 * index
+
+
+class OnlyMaps:
+    """An executor with ``map_chunks`` alone (a third party's), counting its calls."""
+
+    n_workers = 2
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+
+    def map_chunks(self, fn, chunks):  # noqa: ANN001, ANN201
+        chunks = list(chunks)
+        self.calls.append(len(chunks))
+        return [fn(c) for c in chunks]
 
 
 def _chunks() -> list[np.ndarray]:
@@ -101,6 +133,30 @@ def test_serial_executor() -> None:
     assert executor.map_chunks(len, []) == []
     with executor:
         pass
+    fn = functools.partial(scaled_sum, factor=2.0)
+    assert list(executor.iter_chunks(fn, _chunks())) == list(enumerate(_expected()))
+
+
+def test_as_finished_falls_back_to_waves_of_map_chunks() -> None:
+    executor = OnlyMaps()
+    fn = functools.partial(scaled_sum, factor=2.0)
+    assert list(as_finished(executor, fn, _chunks())) == list(enumerate(_expected()))
+    assert executor.calls == [2, 2, 1]  # five chunks in waves of n_workers
+    assert list(as_finished(executor, fn, [])) == []
+
+
+def test_process_executor_streams_past_a_held_chunk(process_executor: ProcessExecutor,
+                                                    tmp_path: Path) -> None:
+    """Chunk 0 holds its worker until chunk 3 is done: in waves of two workers it would wait
+    for ever; streamed, the other worker takes chunks 1, 2 and 3 while it waits."""
+    flag = str(tmp_path / "flag")
+    got = list(as_finished(process_executor, held, [(i, flag) for i in range(4)]))
+    assert sorted(got) == [(0, 0), (1, 10), (2, 20), (3, 30)]
+    order = [i for i, _ in got]  # chunk 3 may be reported after chunk 0, but 1 and 2 not
+    assert order.index(0) > max(order.index(1), order.index(2))
+    with pytest.raises(ZeroDivisionError, match="boom"):
+        list(process_executor.iter_chunks(fail, _chunks()))
+    assert list(process_executor.iter_chunks(len, [])) == []
 
 
 def test_process_executor_preserves_order(process_executor: ProcessExecutor) -> None:
@@ -128,6 +184,8 @@ def test_process_executor_validation_and_close() -> None:
     executor.close()
     with pytest.raises(ExecutorError, match="closed"):
         executor.map_chunks(len, [[1]])
+    with pytest.raises(ExecutorError, match="closed"):
+        list(executor.iter_chunks(len, [[1]]))
 
 
 def test_make_executor() -> None:
@@ -156,6 +214,9 @@ def test_ray_executor_preserves_order(ray_executor: RayExecutor) -> None:
     assert ray_executor.map_chunks(fn, []) == []
     with pytest.raises(ZeroDivisionError, match="boom"):
         ray_executor.map_chunks(fail, _chunks())
+    assert sorted(ray_executor.iter_chunks(fn, _chunks())) == list(enumerate(_expected()))
+    with pytest.raises(ZeroDivisionError, match="boom"):
+        list(ray_executor.iter_chunks(fail, _chunks()))
 
 
 @pytest.mark.ray

@@ -5,8 +5,8 @@ than the collision threshold from obstacles and the map's edge), the yardstick: 
 controller's path is reported as a ratio to the plan's. Then every controller runs one
 episode on it: the shipped GFS controllers, the APF baseline, and the planner itself (each
 robot tracking its own path of the plan, `testbed.planning.follow`). Maps run in chunks, in
-lockstep within a chunk, on an executor; every finished chunk is appended to ``rows.jsonl``,
-so an interrupted run resumes where it stopped.
+lockstep within a chunk, on an executor; a free worker takes the next chunk at once, and every
+finished chunk is appended to ``rows.jsonl``, so an interrupted run resumes where it stopped.
 
 On the ``orbital`` world the generated maps have rocks on their truth, the small ones off the
 team's prior map, and a finite sensing range (`testbed.scenario.generate.orbital_world`); the
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -41,11 +40,12 @@ from testbed.results.benchmark_tables import (
     summary,
     world_record,
 )
+from testbed.results.rows import ROWS, append_rows, in_order, item_label, read_rows
 from testbed.results.yardstick import plan_for, way_slack, yardstick
 from testbed.scenario.generate import ORBITAL_ABUNDANCE, ORBITAL_RANGE_M
 from testbed.sim.world import World
+from testbed.training.executors import as_finished
 
-ROWS = "rows.jsonl"
 GUIDED = "guided:"  # a controller source "guided:FILE": that GFS, guided by each map's plan
 SETTINGS = "settings.json"
 PLANNER = "planner"
@@ -262,27 +262,6 @@ def _compatible(worlds: list[World]) -> list[list[World]]:
 # --- a run: chunks, resume, summary -------------------------------------------------------
 
 
-def read_rows(out: Path) -> list[dict[str, Any]]:
-    """The rows a run has written so far (a line cut by a kill is dropped)."""
-    path = out / ROWS
-    if not path.exists():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-    return rows
-
-
-def _append(out: Path, rows: list[dict[str, Any]]) -> None:
-    with open(out / ROWS, "a", encoding="utf-8") as handle:
-        handle.write("".join(json.dumps(r) + "\n" for r in rows))
-        handle.flush()
-        os.fsync(handle.fileno())
-
-
 def controller_hashes(settings: BenchmarkSettings) -> dict[str, str]:
     """SHA-256 of each controller file of a run, by controller name: the JSON file, or the
     Python file that defines a factory (a built-in's too)."""
@@ -351,15 +330,13 @@ def run_benchmark(settings: BenchmarkSettings, out: Path, executor: Any,  # noqa
     chunks = [tuple(todo[i:i + settings.chunk]) for i in range(0, len(todo), settings.chunk)]
     if on_progress is not None:
         on_progress(rows, len(items))
-    per_call = max(1, getattr(executor, "n_workers", 1))
-    for i in range(0, len(chunks), per_call):
-        tasks = [ChunkTask(c, settings) for c in chunks[i:i + per_call]]
-        for new in executor.map_chunks(_run_task, tasks):
-            _append(out, new)
-            rows += new
+    tasks = [ChunkTask(c, settings) for c in chunks]
+    for _, new in as_finished(executor, _run_task, tasks):  # each as it ends, in any order
+        append_rows(out, new)
+        rows += new
         if on_progress is not None:
             on_progress(rows, len(items))
-    return write_results(rows, settings, out, began)
+    return write_results(in_order(rows, items), settings, out, began)
 
 
 def _run_task(task: ChunkTask) -> list[dict[str, Any]]:
@@ -373,11 +350,6 @@ def energy_method(rows: list[dict[str, Any]]) -> str:
     the change)."""
     methods = {r.get("energy_method", "sampled") for r in rows if r["controller"] != "map"}
     return methods.pop() if len(methods) == 1 else "mixed" if methods else ENERGY_METHOD
-
-
-def item_label(item: tuple[str, Any]) -> str:
-    """A map's label in the rows: ``seed:5000`` or ``file:/abs/path.toml``."""
-    return f"{item[0]}:{item[1]}"
 
 
 def write_results(rows: list[dict[str, Any]], settings: BenchmarkSettings, out: Path,

@@ -7,7 +7,7 @@ import logging
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
@@ -20,6 +20,7 @@ __all__ = [
     "ProcessExecutor",
     "RayExecutor",
     "SerialExecutor",
+    "as_finished",
     "default_n_workers",
     "make_executor",
 ]
@@ -35,7 +36,9 @@ class Executor(Protocol):
     """What the GA needs from an executor.
 
     ``map_chunks(fn, chunks)`` returns ``[fn(c) for c in chunks]`` in order, possibly computing
-    the calls in parallel; ``n_workers`` is how many chunks are worth making per call.
+    the calls in parallel; ``n_workers`` is how many chunks are worth making per call. The
+    shipped executors also have ``iter_chunks(fn, chunks)``, which yields ``(index, result)``
+    as each call finishes (see :func:`as_finished`, which falls back to ``map_chunks``).
     """
 
     @property
@@ -112,6 +115,12 @@ class SerialExecutor(_ContextManagerMixin):
         """
         return [fn(chunk) for chunk in chunks]
 
+    def iter_chunks(self, fn: Callable[[Any], Any], chunks: Iterable[Any]
+                    ) -> Iterator[tuple[int, Any]]:
+        """Yield ``(index, fn(chunk))`` for every chunk, in chunk order."""
+        for i, chunk in enumerate(chunks):
+            yield i, fn(chunk)
+
     def __repr__(self) -> str:
         return "SerialExecutor()"
 
@@ -182,6 +191,23 @@ class ProcessExecutor(_ContextManagerMixin):
         if not chunks:
             return []
         return list(self._get_pool().map(fn, chunks))
+
+    def iter_chunks(self, fn: Callable[[Any], Any], chunks: Iterable[Any]
+                    ) -> Iterator[tuple[int, Any]]:
+        """Yield ``(index, fn(chunk))`` as each worker finishes a chunk; a free worker takes
+        the next chunk at once, so one long chunk holds up no other. Chunks not yet started
+        are cancelled when the caller stops early or ``fn`` raises. Raises as
+        :meth:`map_chunks` does."""
+        futures: dict[concurrent.futures.Future[Any], int] = {}
+        pool = self._get_pool()
+        try:
+            for i, chunk in enumerate(chunks):
+                futures[pool.submit(fn, chunk)] = i
+            for done in concurrent.futures.as_completed(futures):
+                yield futures[done], done.result()
+        finally:
+            for future in futures:
+                future.cancel()
 
     def close(self) -> None:
         """Shut the worker processes down (waits for running calls)."""
@@ -293,6 +319,27 @@ class RayExecutor(_ContextManagerMixin):
         refs = [self._remote.remote(fn_ref, chunk) for chunk in chunks]
         return list(self._ray.get(refs))
 
+    def iter_chunks(self, fn: Callable[[Any], Any], chunks: Iterable[Any]
+                    ) -> Iterator[tuple[int, Any]]:
+        """Yield ``(index, fn(chunk))`` as each task finishes (``ray.wait``); tasks not yet
+        finished are cancelled when the caller stops early or a task raises. Raises as
+        :meth:`map_chunks` does."""
+        if self._closed:
+            raise ExecutorError("RayExecutor is closed")
+        chunks = list(chunks)
+        if not chunks:
+            return
+        fn_ref = self._ray.put(fn)
+        index = {ref: i for i, ref in enumerate(self._remote.remote(fn_ref, c) for c in chunks)}
+        pending = list(index)
+        try:
+            while pending:
+                ready, pending = self._ray.wait(pending, num_returns=1)
+                yield index[ready[0]], self._ray.get(ready[0])
+        finally:
+            for ref in pending:
+                self._ray.cancel(ref)
+
     def close(self) -> None:
         """Shut Ray down if this executor started it."""
         if self._closed:
@@ -303,6 +350,25 @@ class RayExecutor(_ContextManagerMixin):
 
     def __repr__(self) -> str:
         return f"RayExecutor(n_workers={self._n_workers}, owns_ray={self._owns_ray})"
+
+
+def as_finished(executor: Executor, fn: Callable[[Any], Any], chunks: Iterable[Any]
+                ) -> Iterator[tuple[int, Any]]:
+    """Yield ``(index, fn(chunk))`` for every chunk as its call finishes, in any order.
+
+    An executor with ``iter_chunks`` (every shipped one) streams; one with only
+    ``map_chunks`` runs the chunks in waves of ``n_workers``, each yielded in order once its
+    wave is done.
+    """
+    stream = getattr(executor, "iter_chunks", None)
+    if stream is not None:
+        yield from stream(fn, chunks)
+        return
+    chunks = list(chunks)
+    per_call = max(1, getattr(executor, "n_workers", 1))
+    for start in range(0, len(chunks), per_call):
+        results = executor.map_chunks(fn, chunks[start:start + per_call])
+        yield from enumerate(results, start)
 
 
 def make_executor(name: str, n_workers: int | None = None) -> Executor:
