@@ -308,3 +308,37 @@ def test_a_team_that_cannot_rejoin_its_plan_plans_to_the_goal(hidden_rock, monke
     assert any(e.endswith("to the goal: re-planned " + e.split()[-5] + " poses keeping 1.00 m")
                for e in m.link["events"])
     assert False in calls and True in calls and m.min_obstacle_distance_m > 1.0
+
+
+@pytest.mark.parametrize("to_goal", [False, True])
+def test_with_whole_map_to_goal_a_team_past_its_windows_plans_to_the_goal(
+        hidden_rock, monkeypatch, to_goal: bool) -> None:  # noqa: ANN001
+    """Where neither window has a stretch back to the old plan (here: the planner finds none
+    on a window), the team rejoins its old plan on the whole map, or with
+    ``whole_map_to_goal`` plans on the whole map to its goal instead; either gets there."""
+    import testbed.control.replanning as replanning
+
+    real = replanning.plan_between
+    goal = np.array([hidden_rock.layout.goal.x, hidden_rock.layout.goal.y])
+    calls = []  # (window, to the goal) of every plan asked for
+
+    def no_window(tmap, ground, offsets, start, to, clearance, window, *args):  # noqa: ANN001, ANN202
+        calls.append((window, bool(np.hypot(*(to[:2] - goal)) < 1e-9)))
+        return None if window > 0 else real(tmap, ground, offsets, start, to, clearance,
+                                             window, *args)
+
+    monkeypatch.setattr(replanning, "plan_between", no_window)
+    result = run_episode(hidden_rock, _guided(Replanning(whole_map_to_goal=to_goal)),
+                         "kinematic")
+    m = episode_metrics(result, hidden_rock)
+    assert m.success, m.end_note()
+    rejoins = [c for c in calls if c[0] == 0 and not c[1]]
+    assert (rejoins == []) == to_goal  # a whole-map plan back to the old plan: only without
+    assert any("to the goal: re-planned" in e for e in m.link["events"]) == to_goal
+    assert m.min_obstacle_distance_m > 1.0
+
+
+def test_whole_map_to_goal_is_a_flag() -> None:
+    assert replanning_of({"whole_map_to_goal": True}) == Replanning(whole_map_to_goal=True)
+    with pytest.raises(ValueError, match="whole_map_to_goal' must be true or false"):
+        replanning_of({"whole_map_to_goal": 1})

@@ -237,6 +237,8 @@ def test_the_run_time_rules_go_on_only_where_the_training_left_them_off() -> Non
     for bad, message in ((["spacing_m=0.5"], "NAME one of lookahead_m"),
                          (["heed_below_plan_m=-1"], "finite number >= 0"),
                          (["lookahead_on_plan=yes"], "must be true or false"),
+                         (["tilt_on_feet=true"], "NAME one of lookahead_m"),  # the plan's
+                         (["whole_map_to_goal=true"], "NAME one of lookahead_m"),  # a re-plan's
                          (["lookahead_m=0"], "'lookahead_m' must be")):
         with pytest.raises(SettingError, match=message):
             run_guidance(Guidance(), bad)

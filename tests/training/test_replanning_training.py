@@ -53,7 +53,10 @@ def test_the_replanning_settings_of_a_run() -> None:
     asked = parse_replanning(("clearance_extra_m=0.4", "stall-s=5"), orbital=False)
     assert asked == Replanning(**{**ORBITAL_REPLANNING, "clearance_extra_m": 0.4,
                                   "stall_s": 5.0})
+    assert parse_replanning(("whole_map_to_goal=true",), orbital=False).whole_map_to_goal
     for items, fragment in ((("none", "stall_s=5"), "none cannot go with NAME=VALUE"),
+                            (("whole_map_to_goal=2",), "the value must be true or false"),
+                            (("rigid=true",), "'rigid=true': expected NAME=VALUE"),
                             (("link=1",), "'link=1': expected NAME=VALUE"),
                             (("stall_s=-1",), "'stall_s=-1': the value must be"),
                             (("rejoin_m=x",), "'x' is not a number")):

@@ -252,6 +252,11 @@ def replanning_of(data: object) -> Replanning:
     for name, value in values.items():
         if name == "hazard_m" and value is None:
             continue
+        if name == "whole_map_to_goal":
+            if not isinstance(value, bool):
+                raise ValueError(f"replanning 'whole_map_to_goal' must be true or false, "
+                                 f"got {value!r}")
+            continue
         if name != "link" and (not isinstance(value, int | float) or isinstance(value, bool)
                                or not math.isfinite(value) or value < 0):
             raise ValueError(f"replanning {name!r} must be a finite number >= 0, got {value!r}")

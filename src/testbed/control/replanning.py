@@ -11,11 +11,12 @@ obstacle) where the object's static tilt on the shared surface is over the limit
 plan's tilt margin, it re-plans the stretch from the team's pose (fitted to the shared positions)
 to a pose of the old plan ``rejoin_m`` beyond the last blocked place, on a window of the map
 around them (`testbed.planning.local`; a wider window, then the whole map, where that has no
-plan), and splices it in. Where even the whole map has no such stretch, it plans from its pose
-to its goal on the whole map; where that has no plan either, at the collision threshold and on
-a lattice twice as fine, the shared map (the prior, with the truth wherever a robot sensed it)
-has no way to the goal, and the team halts (`halted`: the episode ends "halted") rather than
-drive on into what blocks it. The FIS1/FIS2 deadlock (FIS1 pulling to a look-ahead point behind an
+plan), and splices it in. Where even the whole map has no such stretch (or at once after the
+windows, with ``whole_map_to_goal``), it plans from its pose to its goal on the whole map;
+where that has no plan either, at the collision threshold and on a lattice twice as fine,
+the shared map (the prior, with the truth wherever a robot sensed it) has no way to the goal,
+and the team halts (`halted`: the episode ends "halted") rather than drive on into what
+blocks it. The FIS1/FIS2 deadlock (FIS1 pulling to a look-ahead point behind an
 obstacle, FIS2 pushing back, the rigid object standing still) is detected from the same
 shared positions: a team whose place on its plan has moved less than ``stall_m`` in
 ``stall_s`` re-plans from where it stands with ``stall_extra_m`` more clearance, so the new
@@ -88,6 +89,9 @@ class Replanning:
             this distance of a cell), so that a plan passes a small rock this much wider
             than its top and a robot that strays from its path does not climb it; the
             ``tilted`` check reads the same surface, in [m]; 0: the shared surface itself.
+        whole_map_to_goal: Where neither window has a stretch back to the old plan, plan on
+            the whole map from the team's pose to its goal rather than back to the old plan
+            (which on the whole map may go far round to rejoin a plan made on the prior).
         link: The broadcast the robots share their sensing and positions over.
     """
 
@@ -101,6 +105,7 @@ class Replanning:
     hazard_m: float | None = None
     clearance_extra_m: float = 0.0
     bump_widen_m: float = 0.0
+    whole_map_to_goal: bool = False
     link: Link = field(default_factory=Link)
 
 
@@ -318,12 +323,13 @@ class ReplanningGFS:
         start_d = float(clear_of(start[None])[0])
         rest_d = clear_of(team.poses[goal_i:])
         new, kept = None, thr
+        windows = (r.window_m, 3 * r.window_m) + (() if r.whole_map_to_goal else (0.0,))
         for c in asked:
             ok = np.flatnonzero(rest_d > c)
             if start_d <= c or not ok.size:  # no plan starts or ends there at c
                 continue
             at = goal_i + int(ok[0])  # the first pose of the old plan clear at c from there
-            for window in (r.window_m, 3 * r.window_m, 0.0):
+            for window in windows:
                 new = plan_between(shared, ground, offsets, start, team.poses[at], c,
                                    window, g.margin_m, g.margin_weight, tilt, g.spacing_m,
                                    g.headings)

@@ -40,8 +40,10 @@ RUN_RULES: dict[str, Any] = {"heed_below_plan_m": 0.05, "lookahead_on_plan": Tru
 STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "heed_within_m",
             "lookahead_on_plan", "rigid", "share_avoidance", "tangent_aim", "barrier_rate",
             "barrier_margin_m")
-# yes-or-no settings: NAME=true|false (or 1|0); every one of Guidance's, so a new flag parses
-_FLAGS = tuple(f.name for f in fields(Guidance) if isinstance(f.default, bool))
+# yes-or-no settings: NAME=true|false (or 1|0); every one of Guidance's and Replanning's, so a
+# new flag parses
+_FLAGS = tuple(f.name for cls in (Guidance, Replanning) for f in fields(cls)
+               if isinstance(f.default, bool))
 # settings that NAME=none switches off
 _OPTIONAL = ("heed_below_plan_m", "heed_within_m", "tilt_margin_deg")
 
@@ -55,7 +57,7 @@ def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
     for item in items:
         name, _, text = item.partition("=")
         name, text = name.strip().replace("-", "_"), text.strip().lower()
-        if name in _FLAGS:
+        if name in _FLAGS and name in valid:
             if text not in ("true", "1", "false", "0"):
                 raise SettingError(f"--{flag} {item!r}: the value must be true or false")
             values[name] = text in ("true", "1")
@@ -102,9 +104,10 @@ def run_guidance(trained: Guidance, items: tuple[str, ...] | list[str] = ()) -> 
 
 def parse_replanning(items: tuple[str, ...] | list[str], orbital: bool) -> Replanning | None:
     """How a guided run's training episodes re-plan (`testbed.control.replanning`): on the
-    orbital world by default as `ORBITAL_REPLANNING`, on the known world not at all; ``NAME=VALUE``
-    items (NAME a number of `Replanning`) change those settings and make a known-world run
-    re-plan too; the single item ``none`` trains without re-planning.
+    orbital world by default as `ORBITAL_REPLANNING`, on the known world not at all;
+    ``NAME=VALUE`` items (NAME a setting of `Replanning`: a number, or true or false) change
+    those settings and make a known-world run re-plan too; the single item ``none`` trains
+    without re-planning.
 
     Raises:
         SettingError: For an unknown name, a bad value, or ``none`` beside other items.
@@ -116,5 +119,7 @@ def parse_replanning(items: tuple[str, ...] | list[str], orbital: bool) -> Repla
     if not items and not orbital:
         return None
     valid = [f.name for f in fields(Replanning) if f.name != "link"]
-    # name_values refuses what replanning_of would (each a finite number >= 0)
-    return replanning_of({**ORBITAL_REPLANNING, **name_values("replanning", items, valid)})
+    try:  # _values refuses most of what replanning_of would (a number < 0, a flag not one)
+        return replanning_of({**ORBITAL_REPLANNING, **_values("replanning", items, valid)})
+    except ValueError as exc:
+        raise SettingError(f"--replanning: {exc}") from None
