@@ -342,3 +342,57 @@ def test_whole_map_to_goal_is_a_flag() -> None:
     assert replanning_of({"whole_map_to_goal": True}) == Replanning(whole_map_to_goal=True)
     with pytest.raises(ValueError, match="whole_map_to_goal' must be true or false"):
         replanning_of({"whole_map_to_goal": 1})
+    assert replanning_of({"detour_check_m": None}) == Replanning()
+    with pytest.raises(ValueError, match="'detour_check_m' must be a finite number >= 0"):
+        replanning_of({"detour_check_m": -1.0})
+
+
+def _loop_back(team, to: int, out_m: float) -> np.ndarray:  # noqa: ANN001
+    """Dense poses from the team's first pose out ``out_m`` to its left and back to its plan's
+    pose ``to``: a stretch that goes far round to rejoin."""
+    a, b = team.poses[0], team.poses[to]
+    side = np.array([-math.sin(a[2]), math.cos(a[2]), 0.0]) * out_m
+    legs = [np.linspace(a, a + side, 200), np.linspace(a + side, b + side, 200),
+            np.linspace(b + side, b, 200)]
+    return np.concatenate(legs)
+
+
+@pytest.mark.parametrize(("check_m", "shorter"), [(None, False), (5.0, True), (50.0, False)])
+def test_a_long_way_back_gives_way_to_a_shorter_plan_to_the_goal(hidden_rock, check_m,
+                                                                   shorter) -> None:  # noqa: ANN001
+    """A stretch back to the old plan that leaves 20 m more plan than the team had: with
+    ``detour_check_m`` under that, the team plans to its goal on the whole map (the prior:
+    open, so the straight way) and takes it, being shorter; with none, or one over 20 m, it
+    keeps the stretch."""
+    bound = _guided(Replanning(detour_check_m=check_m)).bind([hidden_rock])
+    team = bound.teams[0]
+    new = _loop_back(team, 40, 10.0)
+    had = team.along[-1] - team.along[team.place]
+    assert centre_along(new)[-1] + team.along[-1] - team.along[40] == pytest.approx(
+        had + 20.0, abs=0.01)
+    got, goal_i, why = bound._shorter(team, new, 40, "blocked", team.poses[0].copy(), 1.0,
+                                      hidden_rock.prior_ground)
+    if shorter:
+        assert goal_i == len(team.poses) - 1 and why == "blocked, to the goal, shorter"
+        assert np.allclose(got[-1, :2], team.poses[-1, :2])
+        assert centre_along(got)[-1] < had + 1.0  # about the straight way
+    else:
+        assert got is new and goal_i == 40 and why == "blocked"
+
+
+def test_a_team_that_checks_every_detour_still_gets_round_the_rock(hidden_rock, monkeypatch
+                                                                   ) -> None:  # noqa: ANN001
+    """``detour_check_m`` 0: every stretch back to the old plan goes through the check, and
+    the re-plan takes what it returns (its event says so); the team still gets round."""
+    real = ReplanningGFS._shorter
+
+    def marked(self, *args):  # noqa: ANN001, ANN202
+        new, goal_i, why = real(self, *args)
+        return new, goal_i, why + " [checked]"
+
+    monkeypatch.setattr(ReplanningGFS, "_shorter", marked)
+    result = run_episode(hidden_rock, _guided(Replanning(detour_check_m=0.0)), "kinematic")
+    m = episode_metrics(result, hidden_rock)
+    assert m.success, m.end_note()
+    assert any("[checked]: re-planned" in e for e in m.link["events"])
+    assert m.min_obstacle_distance_m > 1.0

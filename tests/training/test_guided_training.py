@@ -239,6 +239,7 @@ def test_the_run_time_rules_go_on_only_where_the_training_left_them_off() -> Non
                          (["lookahead_on_plan=yes"], "must be true or false"),
                          (["tilt_on_feet=true"], "NAME one of lookahead_m"),  # the plan's
                          (["whole_map_to_goal=true"], "NAME one of lookahead_m"),  # a re-plan's
+                         (["hazard_m=none"], "NAME one of lookahead_m"),
                          (["lookahead_m=0"], "'lookahead_m' must be")):
         with pytest.raises(SettingError, match=message):
             run_guidance(Guidance(), bad)

@@ -54,6 +54,9 @@ def test_the_replanning_settings_of_a_run() -> None:
     assert asked == Replanning(**{**ORBITAL_REPLANNING, "clearance_extra_m": 0.4,
                                   "stall_s": 5.0})
     assert parse_replanning(("whole_map_to_goal=true",), orbital=False).whole_map_to_goal
+    assert parse_replanning(("detour_check_m=10",), orbital=False).detour_check_m == 10.0
+    assert parse_replanning(("detour_check_m=none", "hazard_m=none"), orbital=False) == \
+        Replanning(**ORBITAL_REPLANNING)
     for items, fragment in ((("none", "stall_s=5"), "none cannot go with NAME=VALUE"),
                             (("whole_map_to_goal=2",), "the value must be true or false"),
                             (("rigid=true",), "'rigid=true': expected NAME=VALUE"),

@@ -250,7 +250,7 @@ def replanning_of(data: object) -> Replanning:
                              f"{', '.join(Link.__dataclass_fields__)}")
         values["link"] = Link(**link)
     for name, value in values.items():
-        if name == "hazard_m" and value is None:
+        if name in ("hazard_m", "detour_check_m") and value is None:
             continue
         if name == "whole_map_to_goal":
             if not isinstance(value, bool):

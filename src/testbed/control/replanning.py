@@ -12,7 +12,8 @@ plan's tilt margin, it re-plans the stretch from the team's pose (fitted to the 
 to a pose of the old plan ``rejoin_m`` beyond the last blocked place, on a window of the map
 around them (`testbed.planning.local`; a wider window, then the whole map, where that has no
 plan), and splices it in. Where even the whole map has no such stretch (or at once after the
-windows, with ``whole_map_to_goal``), it plans from its pose to its goal on the whole map;
+windows, with ``whole_map_to_goal``; or where the stretch is a detour, with
+``detour_check_m``, and that is shorter), it plans from its pose to its goal on the whole map;
 where that has no plan either, at the collision threshold and on a lattice twice as fine,
 the shared map (the prior, with the truth wherever a robot sensed it) has no way to the goal,
 and the team halts (`halted`: the episode ends "halted") rather than drive on into what
@@ -92,6 +93,11 @@ class Replanning:
         whole_map_to_goal: Where neither window has a stretch back to the old plan, plan on
             the whole map from the team's pose to its goal rather than back to the old plan
             (which on the whole map may go far round to rejoin a plan made on the prior).
+        detour_check_m: Where a re-plan back to the old plan leaves the team more than this
+            much more plan than it had, it also plans to its goal on the whole map at the
+            same clearance and takes that plan where it is shorter (a stretch that must go
+            round to rejoin a plan made on the prior, where the goal lies the other way), in
+            [m]; None: never.
         link: The broadcast the robots share their sensing and positions over.
     """
 
@@ -106,6 +112,7 @@ class Replanning:
     clearance_extra_m: float = 0.0
     bump_widen_m: float = 0.0
     whole_map_to_goal: bool = False
+    detour_check_m: float | None = None
     link: Link = field(default_factory=Link)
 
 
@@ -298,6 +305,25 @@ class ReplanningGFS:
             ground = RestSurface.of(ground, team.world.scenario.robot.radius_m)
         return ground
 
+    def _shorter(self, team: _Team, new: np.ndarray, goal_i: int, why: str,
+                 start: np.ndarray, clearance: float, ground: ElevationMap | None
+                 ) -> tuple[np.ndarray, int, str]:
+        """A stretch ``new`` back to old pose ``goal_i``, or, where that leaves more than
+        ``detour_check_m`` more plan than the team had and a plan to the goal on the whole map
+        at the same clearance is shorter, that plan (ending at the old plan's last pose)."""
+        limit = self.rules.detour_check_m
+        left = centre_along(new)[-1] + team.along[-1] - team.along[goal_i]
+        if limit is None or left <= team.along[-1] - team.along[team.place] + limit:
+            return new, goal_i, why
+        g = self.guidance
+        tilt = None if g.tilt_margin_deg is None else team.world.scenario.limits.max_tilt_deg
+        direct = plan_between(team.knowledge.shared_map(), ground, team.world.layout.offsets,
+                              start, team.poses[-1], clearance, 0.0, g.margin_m,
+                              g.margin_weight, tilt, g.spacing_m, g.headings)
+        if direct is None or centre_along(direct)[-1] >= left:
+            return new, goal_i, why
+        return direct, len(team.poses) - 1, why + ", to the goal, shorter"
+
     def _replan(self, team: _Team, here: np.ndarray, last: int, clearance: float,
                 why: str) -> bool:
         """Re-plan from the fitted pose to the old plan beyond index ``last``; True if done."""
@@ -337,6 +363,7 @@ class ReplanningGFS:
                     goal_i, kept = at, c
                     break
             if new is not None:
+                new, goal_i, why = self._shorter(team, new, goal_i, why, start, c, ground)
                 break
         if new is None:  # no way back to the old plan: a way to the goal, if there is one,
             # on the whole map, the last try at the threshold on a lattice twice as fine

@@ -45,13 +45,14 @@ STEERING = ("lookahead_m", "lookahead_clearance_m", "heed_below_plan_m", "heed_w
 _FLAGS = tuple(f.name for cls in (Guidance, Replanning) for f in fields(cls)
                if isinstance(f.default, bool))
 # settings that NAME=none switches off
-_OPTIONAL = ("heed_below_plan_m", "heed_within_m", "tilt_margin_deg")
+_OPTIONAL = ("heed_below_plan_m", "heed_within_m", "tilt_margin_deg", "hazard_m",
+             "detour_check_m")
 
 
 def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
             ) -> dict[str, Any]:
     """``NAME=VALUE`` items as {NAME: value}: a number, true or false for a yes-or-no
-    setting, None for ``heed_below_plan_m=none`` or ``tilt_margin_deg=none`` (off)."""
+    setting, None for ``NAME=none`` where NAME is one of `_OPTIONAL` (off)."""
     values: dict[str, Any] = {}
     rest = []
     for item in items:
@@ -61,7 +62,7 @@ def _values(flag: str, items: tuple[str, ...] | list[str], valid: list[str]
             if text not in ("true", "1", "false", "0"):
                 raise SettingError(f"--{flag} {item!r}: the value must be true or false")
             values[name] = text in ("true", "1")
-        elif name in _OPTIONAL and text == "none":
+        elif name in _OPTIONAL and name in valid and text == "none":
             values[name] = None
         else:
             rest.append(item)
