@@ -370,8 +370,15 @@ def test_a_long_way_back_gives_way_to_a_shorter_plan_to_the_goal(hidden_rock, ch
     had = team.along[-1] - team.along[team.place]
     assert centre_along(new)[-1] + team.along[-1] - team.along[40] == pytest.approx(
         had + 20.0, abs=0.01)
-    got, goal_i, why = bound._shorter(team, new, 40, "blocked", team.poses[0].copy(), 1.0,
-                                      hidden_rock.prior_ground)
+    g = bound.guidance
+
+    def way(to, c):  # noqa: ANN001, ANN202 - as the re-plan plans on the whole map
+        return plan_between(team.knowledge.shared_map(), hidden_rock.prior_ground,
+                            hidden_rock.layout.offsets, team.poses[0].copy(), to, c, 0.0,
+                            g.margin_m, g.margin_weight, hidden_rock.scenario.limits.max_tilt_deg,
+                            g.spacing_m, g.headings)
+
+    got, goal_i, why = bound._shorter(team, new, 40, "blocked", way, 1.0)
     if shorter:
         assert goal_i == len(team.poses) - 1 and why == "blocked, to the goal, shorter"
         assert np.allclose(got[-1, :2], team.poses[-1, :2])

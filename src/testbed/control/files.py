@@ -249,13 +249,13 @@ def replanning_of(data: object) -> Replanning:
             raise ValueError(f"'replanning.link' must be an object with keys of "
                              f"{', '.join(Link.__dataclass_fields__)}")
         values["link"] = Link(**link)
+    defaults = {n: f.default for n, f in Replanning.__dataclass_fields__.items()}
     for name, value in values.items():
-        if name in ("hazard_m", "detour_check_m") and value is None:
+        if defaults[name] is None and value is None:  # an optional setting, off
             continue
-        if name == "whole_map_to_goal":
+        if isinstance(defaults[name], bool):
             if not isinstance(value, bool):
-                raise ValueError(f"replanning 'whole_map_to_goal' must be true or false, "
-                                 f"got {value!r}")
+                raise ValueError(f"replanning {name!r} must be true or false, got {value!r}")
             continue
         if name != "link" and (not isinstance(value, int | float) or isinstance(value, bool)
                                or not math.isfinite(value) or value < 0):

@@ -31,7 +31,7 @@ Planning takes no simulated time (the simulation waits for it).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -306,20 +306,17 @@ class ReplanningGFS:
         return ground
 
     def _shorter(self, team: _Team, new: np.ndarray, goal_i: int, why: str,
-                 start: np.ndarray, clearance: float, ground: ElevationMap | None
+                 way: Callable[[np.ndarray, float], np.ndarray | None], clearance: float
                  ) -> tuple[np.ndarray, int, str]:
         """A stretch ``new`` back to old pose ``goal_i``, or, where that leaves more than
         ``detour_check_m`` more plan than the team had and a plan to the goal on the whole map
-        at the same clearance is shorter, that plan (ending at the old plan's last pose)."""
+        at the same clearance (``way(to, clearance)``, `_replan`'s planner) is shorter, that
+        plan (ending at the old plan's last pose)."""
         limit = self.rules.detour_check_m
         left = centre_along(new)[-1] + team.along[-1] - team.along[goal_i]
         if limit is None or left <= team.along[-1] - team.along[team.place] + limit:
             return new, goal_i, why
-        g = self.guidance
-        tilt = None if g.tilt_margin_deg is None else team.world.scenario.limits.max_tilt_deg
-        direct = plan_between(team.knowledge.shared_map(), ground, team.world.layout.offsets,
-                              start, team.poses[-1], clearance, 0.0, g.margin_m,
-                              g.margin_weight, tilt, g.spacing_m, g.headings)
+        direct = way(team.poses[-1], clearance)
         if direct is None or centre_along(direct)[-1] >= left:
             return new, goal_i, why
         return direct, len(team.poses) - 1, why + ", to the goal, shorter"
@@ -346,6 +343,13 @@ class ReplanningGFS:
             _, d = field.query(robot_paths(poses, offsets).reshape(1, -1, 2))
             return d.reshape(len(poses), -1).min(axis=1)
 
+        def way(to: np.ndarray, c: float, window: float = 0.0, spacing: float = g.spacing_m,
+                headings: int = g.headings) -> np.ndarray | None:
+            """A plan from the team's pose to pose ``to`` keeping ``c`` (window 0: the whole
+            map), or None."""
+            return plan_between(shared, ground, offsets, start, to, c, window, g.margin_m,
+                                g.margin_weight, tilt, spacing, headings)
+
         start_d = float(clear_of(start[None])[0])
         rest_d = clear_of(team.poses[goal_i:])
         new, kept = None, thr
@@ -356,14 +360,12 @@ class ReplanningGFS:
                 continue
             at = goal_i + int(ok[0])  # the first pose of the old plan clear at c from there
             for window in windows:
-                new = plan_between(shared, ground, offsets, start, team.poses[at], c,
-                                   window, g.margin_m, g.margin_weight, tilt, g.spacing_m,
-                                   g.headings)
+                new = way(team.poses[at], c, window)
                 if new is not None:
                     goal_i, kept = at, c
                     break
             if new is not None:
-                new, goal_i, why = self._shorter(team, new, goal_i, why, start, c, ground)
+                new, goal_i, why = self._shorter(team, new, goal_i, why, way, c)
                 break
         if new is None:  # no way back to the old plan: a way to the goal, if there is one,
             # on the whole map, the last try at the threshold on a lattice twice as fine
@@ -371,8 +373,7 @@ class ReplanningGFS:
             tries.append((thr, g.spacing_m / 2, 2 * g.headings))
             for c, spacing, headings in tries:
                 if start_d > c:
-                    new = plan_between(shared, ground, offsets, start, team.poses[-1], c, 0.0,
-                                       g.margin_m, g.margin_weight, tilt, spacing, headings)
+                    new = way(team.poses[-1], c, 0.0, spacing, headings)
                 if new is not None:
                     goal_i, kept = len(team.poses) - 1, c
                     why += ", to the goal"
