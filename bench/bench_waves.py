@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import argparse
 import heapq
-import json
 import time
 from pathlib import Path
 
+from testbed.results.rows import read_rows
 from testbed.training.executors import ProcessExecutor, as_finished
 
 
@@ -35,16 +35,18 @@ class _Waves:
 
 
 def map_times(rows_file: Path) -> list[float]:
-    """Each map's measured wall time [s] (its plan and its episodes), in the run's map order."""
-    rows = [json.loads(line) for line in rows_file.read_text().splitlines() if line.strip()]
+    """Each map's measured wall time [s] (its plan and its episodes), in the run's map order:
+    the generated maps by seed, then the scenario files (in the order their rows came)."""
+    rows = read_rows(rows_file.parent)  # the run's folder: its rows file, as a resume reads it
     maps = [r for r in rows if r["controller"] == "map"]
     spent = {m["map"]: m["plan_wall_s"] for m in maps}
     for r in rows:
         if r["controller"] != "map":
             spent[r["map"]] += r["wall_s"]
-    order = sorted(maps, key=lambda m: (m["item"].split(":")[0], int(m["item"].split(":")[1])
-                                        if m["item"].startswith("seed:") else 0, m["item"]))
-    return [spent[m["map"]] for m in order]
+    kind = [m["item"].partition(":") for m in maps]
+    order = sorted(range(len(maps)), key=lambda i: (0, int(kind[i][2]), 0) if kind[i][0] == "seed"
+                   else (1, 0, i))
+    return [spent[maps[i]["map"]] for i in order]
 
 
 def predicted(times: list[float], workers: int) -> tuple[float, float]:
@@ -58,7 +60,8 @@ def predicted(times: list[float], workers: int) -> tuple[float, float]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rows", type=Path, required=True, help="a benchmark run's rows.jsonl")
+    p.add_argument("--rows", type=Path, required=True, help="a benchmark run's rows.jsonl "
+                   "(DIR/rows.jsonl)")
     p.add_argument("--scale", type=float, default=0.01, help="sleep this times each map's time")
     p.add_argument("--workers", type=int, default=2)
     args = p.parse_args()
