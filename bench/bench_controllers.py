@@ -38,10 +38,10 @@ def main() -> None:
     args = parser.parse_args()
     generated = generate(args.seed, map_spec(args.seed))
     world = orbital_world(generated) if args.world == "orbital" else generated.world
+    controllers = {path: load_controller(path)[0] for path in args.controller}
     walls: dict[str, list[float]] = {f: [] for f in args.controller}
     for rep in range(args.repeat):
-        for path in args.controller:
-            controller, _ = load_controller(path)
+        for path, controller in controllers.items():
             bound = controller.bind([world])
             t0 = time.perf_counter()
             result = run_episodes([world], bound, "mujoco", exact_energy=True)[0]

@@ -27,6 +27,16 @@ FLAT: dict[str, Any] = {
 }
 
 
+def bench_module(name: str):  # noqa: ANN201 - a script of bench/, as a module
+    """``bench/NAME.py`` loaded as a module (the scripts are not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def flat() -> dict[str, Any]:
     """A deep copy of the flat 30 m test scenario, to edit."""
     return copy.deepcopy(FLAT)

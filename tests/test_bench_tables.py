@@ -6,16 +6,11 @@ import json
 import subprocess
 import sys
 
-from _support import REPO
+from _support import REPO, bench_module
 
 
 def tables_module():  # noqa: ANN201 - bench/tables.py, a script, as a module
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("tables", REPO / "bench" / "tables.py")
-    tables = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tables)
-    return tables
+    return bench_module("tables")
 
 
 def _doc() -> dict:

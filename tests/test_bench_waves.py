@@ -7,16 +7,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _support import REPO
+from _support import REPO, bench_module
 
 
 def waves_module():  # noqa: ANN201 - bench/bench_waves.py, a script, as a module
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench_waves", REPO / "bench" / "bench_waves.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return bench_module("bench_waves")
 
 
 def _rows(tmp_path: Path) -> Path:
